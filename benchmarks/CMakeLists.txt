@@ -1,0 +1,20 @@
+find_package(benchmark QUIET)
+if(NOT benchmark_FOUND)
+  message(STATUS "gmap: Google Benchmark not found; benchmarks skipped")
+  return()
+endif()
+
+# gmap_add_benchmark(<name> <source> [LIBS <targets...>])
+function(gmap_add_benchmark name source)
+  cmake_parse_arguments(B "" "" "LIBS" ${ARGN})
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE gmap::gmap benchmark::benchmark ${B_LIBS})
+  target_compile_options(${name} PRIVATE -O3 -march=native)
+endfunction()
+
+# Each area owns its benchmarks/<area>/CMakeLists.txt.
+foreach(area geometry nn kinematics collision scene pipeline)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+    add_subdirectory(${area})
+  endif()
+endforeach()

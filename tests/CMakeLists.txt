@@ -1,0 +1,27 @@
+find_package(GTest REQUIRED)
+
+# gmap_add_test(<name> <source> [LIBS <targets...>] [ARGS <args...>])
+# One executable per header (STYLE R10); the test links gtest_main and runs from the source tree
+# root so it can find ../shared/data and data/.
+function(gmap_add_test name source)
+  cmake_parse_arguments(T "" "" "LIBS;ARGS;LABELS" ${ARGN})
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE gmap::gmap GTest::gtest GTest::gtest_main ${T_LIBS})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  target_compile_options(${name} PRIVATE -Wall -Wextra)
+  # GMAP_ASSERT_THROWS turns GMAP_ASSERT into a throw so precondition checks are testable.
+  target_compile_definitions(${name} PRIVATE GMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    GMAP_ASSERT_THROWS=1)
+  add_test(NAME ${name} COMMAND ${name} ${T_ARGS} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  if(T_LABELS)
+    set_tests_properties(${name} PROPERTIES LABELS "${T_LABELS}")
+  endif()
+endfunction()
+
+# Each area owns its folder; a folder without a CMakeLists.txt is skipped.
+foreach(area core backend geometry io nn model loss metrics kinematics collision scene pipeline apps examples)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+    add_subdirectory(${area})
+  endif()
+endforeach()
+add_subdirectory(package)

@@ -1,0 +1,1 @@
+gmap_add_test(test_backend_gemm gemm.cpp)
