@@ -55,8 +55,12 @@ if(nanoflann_FOUND)
   list(APPEND _gmap_targets gmap_nanoflann)
 endif()
 
-# Area CMake fragments add their own optional targets (scene: urdfdom, tinyobjloader, Embree).
-include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/gmap_scene_targets.cmake OPTIONAL)
+# Area CMake fragments cmake/gmap_<area>_targets.cmake add their own optional INTERFACE targets
+# (scene: tinyobjloader, Embree) and append them to _gmap_targets for install/export.
+file(GLOB _gmap_target_fragments ${CMAKE_CURRENT_SOURCE_DIR}/cmake/gmap_*_targets.cmake)
+foreach(f ${_gmap_target_fragments})
+  include(${f})
+endforeach()
 
 if(PROJECT_IS_TOP_LEVEL)
   find_program(GMAP_CCACHE ccache)
