@@ -19,7 +19,7 @@ function(gmap_add_test name source)
 endfunction()
 
 # Each area owns its folder; a folder without a CMakeLists.txt is skipped.
-foreach(area core backend geometry io nn model loss metrics kinematics collision scene pipeline apps examples)
+foreach(area core backend testing geometry io nn model loss metrics kinematics collision scene pipeline apps examples fuzz)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()
