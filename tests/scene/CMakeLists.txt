@@ -1,0 +1,16 @@
+# Scene tests: one executable per header (STYLE R10). Loader tests link gmap::tinyobjloader when
+# it exists; without it they exercise the built-in OBJ reader.
+set(_gmap_scene_obj_libs "")
+if(TARGET gmap::tinyobjloader)
+  set(_gmap_scene_obj_libs gmap::tinyobjloader)
+endif()
+
+gmap_add_test(test_scene_articulated_object articulated_object.cpp)
+gmap_add_test(test_scene_forward_kinematics forward_kinematics.cpp)
+gmap_add_test(test_scene_joint_ground_truth joint_ground_truth.cpp)
+
+# Other scene fragments (e.g. data.cmake for the generator, camera and dataset tests).
+file(GLOB _gmap_scene_test_fragments ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
+foreach(f ${_gmap_scene_test_fragments})
+  include(${f})
+endforeach()
