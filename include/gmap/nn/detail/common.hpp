@@ -1,0 +1,93 @@
+/// @file
+/// Internals shared by the nn/ layers: loading a named tensor with a shape check, building
+/// Parameter views, the Backend check message.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "gmap/backend/backend.hpp"
+#include "gmap/core/error.hpp"
+#include "gmap/io/tensor.hpp"
+#include "gmap/nn/parameter.hpp"
+
+namespace gmap::detail {
+
+/// Readable failure for a layer instantiated with something that is not a Backend.
+#define GMAP_NN_CHECK_BACKEND(B)                                                                \
+  static_assert(::gmap::Backend<B>,                                                             \
+                "gmap::nn: the Backend template argument must provide `static constexpr const " \
+                "char* name`, `gemm<Scalar>(A, transpose_a, B, transpose_b, alpha, beta, C)` "  \
+                "and `parallel_for(n, f(begin, end, chunk))`; see gmap/backend/backend.hpp")
+
+inline std::string shape_string(const std::vector<std::int64_t>& s) {
+  std::ostringstream os;
+  os << "(";
+  for (std::size_t i = 0; i < s.size(); ++i) os << (i ? ", " : "") << s[i];
+  os << (s.size() == 1 ? ",)" : ")");
+  return os.str();
+}
+
+/// Copies weights[name] into `dst` (rows×cols). Accepted shapes: {cols} when rows == 1 (a bias
+/// or norm weight), {rows, cols}, and {rows, cols, 1} when `allow_conv` (a Conv1d kernel of size
+/// 1). Returns the shape found. @throws gmap::runtime_error naming the tensor when it is missing or
+/// has another shape.
+template <class Scalar>
+std::vector<std::int64_t> load_tensor(const io::TensorMap& weights, const std::string& name,
+                                      RowMatrix<Scalar>& dst, Eigen::Index rows, Eigen::Index cols,
+                                      const char* layer, bool allow_conv = false) {
+  auto it = weights.find(name);
+  const std::vector<std::int64_t> expect =
+      rows == 1 ? std::vector<std::int64_t>{cols} : std::vector<std::int64_t>{rows, cols};
+  if (it == weights.end())
+    raise<runtime_error>(layer, "missing tensor '", name, "' (expected shape ",
+                         shape_string(expect), "); check the prefix and the state_dict keys");
+  const auto& s = it->second.shape;
+  const bool ok = (rows == 1 && s.size() == 1 && s[0] == cols) ||
+                  (s.size() == 2 && s[0] == rows && s[1] == cols) ||
+                  (allow_conv && s.size() == 3 && s[0] == rows && s[1] == cols && s[2] == 1);
+  if (!ok)
+    raise<runtime_error>(layer, "tensor '", name, "' has shape ", shape_string(s), ", expected ",
+                         shape_string(expect), allow_conv ? " or (O, I, 1)" : "",
+                         "; check the layer sizes against the checkpoint");
+  if (std::int64_t(it->second.values.size()) != rows * cols)
+    raise<runtime_error>(layer, "tensor '", name, "' holds ", it->second.values.size(),
+                         " values but its shape needs ", rows * cols);
+  dst.resize(rows, cols);
+  for (Eigen::Index i = 0; i < rows * cols; ++i)
+    dst.data()[i] = Scalar(it->second.values[std::size_t(i)]);
+  return s;
+}
+
+/// A Parameter view over value/grad with the given full name and PyTorch shape.
+template <class Scalar>
+nn::Parameter<Scalar> make_parameter(std::string name, RowMatrix<Scalar>& value,
+                                     RowMatrix<Scalar>& grad, std::vector<std::int64_t> shape,
+                                     bool trainable = true) {
+  if (trainable)
+    return nn::Parameter<Scalar>{
+        std::move(name), Eigen::Map<RowMatrix<Scalar>>(value.data(), value.rows(), value.cols()),
+        Eigen::Map<RowMatrix<Scalar>>(grad.data(), grad.rows(), grad.cols()), std::move(shape),
+        true};
+  return nn::Parameter<Scalar>{
+      std::move(name), Eigen::Map<RowMatrix<Scalar>>(value.data(), value.rows(), value.cols()),
+      Eigen::Map<RowMatrix<Scalar>>(nullptr, 0, 0), std::move(shape), false};
+}
+
+/// Appends `src` to `dst`.
+template <class Scalar>
+void append(std::vector<nn::Parameter<Scalar>>& dst, std::vector<nn::Parameter<Scalar>>&& src) {
+  for (auto& p : src) dst.push_back(std::move(p));
+}
+
+/// Sets `m` to rows×cols only when its shape differs (Eigen's resize is already a no-op then;
+/// spelled out so steady-state reuse is explicit).
+template <class M>
+void ensure_shape(M& m, Eigen::Index rows, Eigen::Index cols) {
+  if (m.rows() != rows || m.cols() != cols) m.resize(rows, cols);
+}
+
+}  // namespace gmap::detail

@@ -1,0 +1,75 @@
+/// @file
+/// gmap::nn::Mlp: the transformer feed-forward block fc1 → GELU → fc2 (timm's Mlp).
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "gmap/backend/cpu.hpp"
+#include "gmap/nn/detail/common.hpp"
+#include "gmap/nn/gelu.hpp"
+#include "gmap/nn/linear.hpp"
+
+namespace gmap::nn {
+
+/// y = fc2(GELU(fc1(x))). Parameters: `fc1.weight` (hidden × in), `fc1.bias`, `fc2.weight`
+/// (out × hidden), `fc2.bias`.
+template <class Scalar, class Backend = backend::Cpu>
+class Mlp {
+  GMAP_NN_CHECK_BACKEND(Backend);
+
+ public:
+  using Matrix = RowMatrix<Scalar>;
+  /// The three sub-layers' caches.
+  struct Cache {
+    typename Linear<Scalar, Backend>::Cache fc1, fc2;
+    typename GELU<Scalar, Backend>::Cache act;
+  };
+  /// @param in_features in ≥ 1  @param hidden_features hidden ≥ 1
+  /// @param out_features out (0: same as in)
+  Mlp(Eigen::Index in_features, Eigen::Index hidden_features, Eigen::Index out_features = 0)
+      : fc1_(in_features, hidden_features),
+        fc2_(hidden_features, out_features > 0 ? out_features : in_features) {}
+
+  /// Loads prefix + "fc1.*" and prefix + "fc2.*".
+  /// @throws gmap::runtime_error naming a missing or mis-shaped tensor
+  void load(const io::TensorMap& weights, const std::string& prefix = "") {
+    fc1_.load(weights, prefix + "fc1.");
+    fc2_.load(weights, prefix + "fc2.");
+  }
+  /// Sets the name prefix used by parameters().
+  void set_prefix(const std::string& prefix) {
+    fc1_.set_prefix(prefix + "fc1.");
+    fc2_.set_prefix(prefix + "fc2.");
+  }
+  /// @param[in] x N × in  @return N × out (reference into the cache)
+  template <class Derived>
+  const Matrix& forward(const Eigen::MatrixBase<Derived>& x, Cache& cache) const {
+    return fc2_.forward(act_.forward(fc1_.forward(x, cache.fc1), cache.act), cache.fc2);
+  }
+  /// Backward; ACCUMULATES into fc1/fc2 gradients.  @param[in] dy N × out  @return dx, N × in
+  template <class Derived>
+  const Matrix& backward(const Eigen::MatrixBase<Derived>& dy, Cache& cache) {
+    return fc1_.backward(act_.backward(fc2_.backward(dy, cache.fc2), cache.act), cache.fc1);
+  }
+  /// Resets the accumulated gradients to zero.
+  void zero_grad() {
+    fc1_.zero_grad();
+    fc2_.zero_grad();
+  }
+  /// fc1.weight, fc1.bias, fc2.weight, fc2.bias.
+  std::vector<Parameter<Scalar>> parameters() {
+    auto p = fc1_.parameters();
+    detail::append(p, fc2_.parameters());
+    return p;
+  }
+  Linear<Scalar, Backend>& fc1() { return fc1_; }
+  Linear<Scalar, Backend>& fc2() { return fc2_; }
+
+ private:
+  Linear<Scalar, Backend> fc1_, fc2_;
+  GELU<Scalar, Backend> act_;
+};
+
+}  // namespace gmap::nn

@@ -1,0 +1,175 @@
+/// @file
+/// gmap::nn::MultiHeadAttention: self-attention with a fused qkv projection (timm's Attention).
+#pragma once
+
+#include <Eigen/Core>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "gmap/backend/cpu.hpp"
+#include "gmap/nn/detail/common.hpp"
+#include "gmap/nn/linear.hpp"
+#include "gmap/nn/softmax.hpp"
+
+namespace gmap::nn {
+
+/// Multi-head self-attention (Vaswani et al. 2017, eq. 1–2), as timm/Point-MAE's `Attention`:
+/// [Q | K | V] = x·W_qkvᵀ + b_qkv (columns: q, k, v, each H heads of D = C/H),
+/// O_h = softmax(Q_h·K_hᵀ/√D)·V_h, y = [O_1 … O_H]·W_projᵀ + b_proj.
+/// B sequences of T tokens are stacked as (B·T) × C and attend only within their sequence;
+/// the B·H (sequence, head) pairs run in parallel through Backend::parallel_for.
+///
+/// Parameters: `qkv.weight` (3C × C), `qkv.bias` (3C,) when qkv_bias, `proj.weight` (C × C),
+/// `proj.bias` (C,).
+template <class Scalar, class Backend = backend::Cpu>
+class MultiHeadAttention {
+  GMAP_NN_CHECK_BACKEND(Backend);
+
+ public:
+  using Matrix = RowMatrix<Scalar>;
+  /// Saved by forward: the projections' caches and the attention probabilities.
+  struct Cache {
+    typename Linear<Scalar, Backend>::Cache qkv, proj;
+    Matrix p;     ///< (B·H·T) × T, softmax probabilities, block (b·H + h) per sequence and head
+    Matrix dp;    ///< same shape, backward workspace
+    Matrix dqkv;  ///< (B·T) × 3C, backward workspace
+    Eigen::Index batch = 1;
+  };
+
+  /// @param dim      C, divisible by heads
+  /// @param heads    H ≥ 1
+  /// @param qkv_bias whether qkv has a bias (timm: True; Point-MAE's configs: False)
+  /// @throws gmap::invalid_argument when H does not divide C
+  MultiHeadAttention(Eigen::Index dim, Eigen::Index heads, bool qkv_bias = true)
+      : c_(dim), h_(heads), qkv_(check(dim, heads), 3 * dim, qkv_bias), proj_(dim, dim, true) {}
+
+  /// Loads prefix + "qkv.*" and prefix + "proj.*".
+  /// @throws gmap::runtime_error naming a missing or mis-shaped tensor
+  void load(const io::TensorMap& weights, const std::string& prefix = "") {
+    qkv_.load(weights, prefix + "qkv.");
+    proj_.load(weights, prefix + "proj.");
+  }
+  /// Sets the name prefix used by parameters().
+  void set_prefix(const std::string& prefix) {
+    qkv_.set_prefix(prefix + "qkv.");
+    proj_.set_prefix(prefix + "proj.");
+  }
+
+  /// @param[in]  x     (B·T) × C, B sequences of T tokens
+  /// @param[out] cache saved for backward
+  /// @param[in]  batch B ≥ 1 dividing x.rows()
+  /// @return (B·T) × C (reference into the cache)
+  /// @throws gmap::invalid_argument for a shape mismatch
+  template <class Derived>
+  const Matrix& forward(const Eigen::MatrixBase<Derived>& x, Cache& cache,
+                        Eigen::Index batch = 1) const {
+    // x: (B·T, C) -> qkv: (B·T, 3C) -> per (b, h): S = Q·Kᵀ/√D (T, T) -> y: (B·T, C)
+    if (x.cols() != c_)
+      detail::raise<invalid_argument>("MultiHeadAttention::forward", "input has ", x.cols(),
+                                      " columns, expected ", c_);
+    if (batch < 1 || x.rows() % batch != 0 || x.rows() == 0)
+      detail::raise<invalid_argument>("MultiHeadAttention::forward", "cannot split ", x.rows(),
+                                      " rows into ", batch, " sequences");
+    using std::sqrt;
+    const Eigen::Index t = x.rows() / batch, d = c_ / h_;
+    const Scalar scale = Scalar(1) / sqrt(Scalar(d));
+    cache.batch = batch;
+    const Matrix& qkv = qkv_.forward(x, cache.qkv);
+    detail::ensure_shape(cache.p, batch * h_ * t, t);
+    Matrix& o = cache.proj.x;  // the heads' outputs are proj's input: write them in place
+    detail::ensure_shape(o, batch * t, c_);
+    Backend::parallel_for(batch * h_, [&](std::ptrdiff_t b0, std::ptrdiff_t e0, unsigned) {
+      for (std::ptrdiff_t bh = b0; bh < e0; ++bh) {
+        const Eigen::Index b = bh / h_, h = bh % h_;
+        auto q = qkv.block(b * t, h * d, t, d);
+        auto k = qkv.block(b * t, c_ + h * d, t, d);
+        auto v = qkv.block(b * t, 2 * c_ + h * d, t, d);
+        auto p = cache.p.middleRows(bh * t, t);
+        Backend::gemm(q, false, k, true, scale, Scalar(0), p);
+        detail::softmax_rows_inplace(p, 0, t);
+        Backend::gemm(p, false, v, false, Scalar(1), Scalar(0), o.block(b * t, h * d, t, d));
+      }
+    });
+    return proj_forward_inplace(cache.proj);
+  }
+
+  /// Backward; ACCUMULATES into the qkv and proj gradients.
+  /// dV = Pᵀ·dO, dP = dO·Vᵀ, dS = P ⊙ (dP − rowsum(P ⊙ dP)), dQ = dS·K/√D, dK = dSᵀ·Q/√D.
+  /// @param[in] dy (B·T) × C  @return dx, (B·T) × C (reference into the cache)
+  template <class Derived>
+  const Matrix& backward(const Eigen::MatrixBase<Derived>& dy, Cache& cache) {
+    if (dy.rows() != cache.proj.x.rows() || dy.cols() != c_)
+      detail::raise<invalid_argument>("MultiHeadAttention::backward", "dy is ", dy.rows(), "x",
+                                      dy.cols(), ", expected ", cache.proj.x.rows(), "x", c_,
+                                      "; call forward with this cache first");
+    using std::sqrt;
+    const Eigen::Index batch = cache.batch, t = dy.rows() / batch, d = c_ / h_;
+    const Scalar scale = Scalar(1) / sqrt(Scalar(d));
+    const Matrix& dout = proj_.backward(dy, cache.proj);
+    const Matrix& qkv = cache.qkv.y;
+    detail::ensure_shape(cache.dqkv, batch * t, 3 * c_);
+    detail::ensure_shape(cache.dp, cache.p.rows(), t);
+    Backend::parallel_for(batch * h_, [&](std::ptrdiff_t b0, std::ptrdiff_t e0, unsigned) {
+      for (std::ptrdiff_t bh = b0; bh < e0; ++bh) {
+        const Eigen::Index b = bh / h_, h = bh % h_;
+        auto q = qkv.block(b * t, h * d, t, d);
+        auto k = qkv.block(b * t, c_ + h * d, t, d);
+        auto v = qkv.block(b * t, 2 * c_ + h * d, t, d);
+        auto p = cache.p.middleRows(bh * t, t);
+        auto dp = cache.dp.middleRows(bh * t, t);
+        auto dO = dout.block(b * t, h * d, t, d);
+        // forward was: O = P·V
+        Backend::gemm(p, true, dO, false, Scalar(1), Scalar(0),
+                      cache.dqkv.block(b * t, 2 * c_ + h * d, t, d));
+        Backend::gemm(dO, false, v, true, Scalar(1), Scalar(0), dp);
+        // forward was: P = softmax(S) row-wise
+        for (Eigen::Index i = 0; i < t; ++i) {
+          const Scalar s = p.row(i).dot(dp.row(i));
+          dp.row(i) = p.row(i).cwiseProduct((dp.row(i).array() - s).matrix());
+        }
+        // forward was: S = Q·Kᵀ·scale
+        Backend::gemm(dp, false, k, false, scale, Scalar(0), cache.dqkv.block(b * t, h * d, t, d));
+        Backend::gemm(dp, true, q, false, scale, Scalar(0),
+                      cache.dqkv.block(b * t, c_ + h * d, t, d));
+      }
+    });
+    return qkv_.backward(cache.dqkv, cache.qkv);
+  }
+
+  /// Resets the accumulated gradients to zero.
+  void zero_grad() {
+    qkv_.zero_grad();
+    proj_.zero_grad();
+  }
+  /// qkv.weight, qkv.bias, proj.weight, proj.bias.
+  std::vector<Parameter<Scalar>> parameters() {
+    auto p = qkv_.parameters();
+    detail::append(p, proj_.parameters());
+    return p;
+  }
+  Linear<Scalar, Backend>& qkv() { return qkv_; }
+  Linear<Scalar, Backend>& proj() { return proj_; }
+  Eigen::Index dim() const { return c_; }
+  Eigen::Index heads() const { return h_; }
+
+ private:
+  static Eigen::Index check(Eigen::Index dim, Eigen::Index heads) {
+    if (dim < 1 || heads < 1 || dim % heads != 0)
+      detail::raise<invalid_argument>("MultiHeadAttention", "dim ", dim,
+                                      " must be a positive multiple of heads ", heads);
+    return dim;
+  }
+  // proj.forward on its own cached input (already written by the heads), without a copy.
+  const Matrix& proj_forward_inplace(typename Linear<Scalar, Backend>::Cache& pc) const {
+    detail::ensure_shape(pc.y, pc.x.rows(), c_);
+    pc.y = proj_.bias().replicate(pc.x.rows(), 1);
+    Backend::gemm(pc.x, false, proj_.weight(), true, Scalar(1), Scalar(1), pc.y);
+    return pc.y;
+  }
+
+  Eigen::Index c_, h_;
+  Linear<Scalar, Backend> qkv_, proj_;
+};
+
+}  // namespace gmap::nn

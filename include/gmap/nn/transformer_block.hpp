@@ -1,0 +1,129 @@
+/// @file
+/// gmap::nn::TransformerBlock: the pre-norm ViT block (timm's Block, Point-MAE's Block).
+#pragma once
+
+#include <Eigen/Core>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "gmap/backend/cpu.hpp"
+#include "gmap/nn/detail/common.hpp"
+#include "gmap/nn/layer_norm.hpp"
+#include "gmap/nn/mlp.hpp"
+#include "gmap/nn/multi_head_attention.hpp"
+
+namespace gmap::nn {
+
+/// Pre-norm transformer block: x₁ = x + attn(norm1(x)), y = x₁ + mlp(norm2(x₁)), with
+/// mlp hidden width round(C·mlp_ratio). Parameters: `norm1.*`, `attn.qkv.*`, `attn.proj.*`,
+/// `norm2.*`, `mlp.fc1.*`, `mlp.fc2.*`. Drop-path and dropout are identities (inference and
+/// deterministic fine-tuning).
+template <class Scalar, class Backend = backend::Cpu>
+class TransformerBlock {
+  GMAP_NN_CHECK_BACKEND(Backend);
+
+ public:
+  using Matrix = RowMatrix<Scalar>;
+  /// The sub-layers' caches and the residual stream.
+  struct Cache {
+    typename LayerNorm<Scalar, Backend>::Cache norm1, norm2;
+    typename MultiHeadAttention<Scalar, Backend>::Cache attn;
+    typename Mlp<Scalar, Backend>::Cache mlp;
+    Matrix x1, y, dx1, dx;
+  };
+
+  /// @param dim       C
+  /// @param heads     H (divides C)
+  /// @param mlp_ratio hidden width / C (ViT: 4)
+  /// @param qkv_bias  whether attn.qkv has a bias
+  /// @param eps       LayerNorm eps (PyTorch default 1e-5; timm's ViT 1e-6)
+  /// @throws gmap::invalid_argument for inconsistent sizes
+  TransformerBlock(Eigen::Index dim, Eigen::Index heads, double mlp_ratio = 4.0,
+                   bool qkv_bias = true, double eps = 1e-5)
+      : norm1_(dim, eps),
+        attn_(dim, heads, qkv_bias),
+        norm2_(dim, eps),
+        mlp_(dim, hidden(dim, mlp_ratio)) {}
+
+  /// Loads every tensor under `prefix` (e.g. "blocks.0.").
+  /// @throws gmap::runtime_error naming a missing or mis-shaped tensor
+  void load(const io::TensorMap& weights, const std::string& prefix = "") {
+    norm1_.load(weights, prefix + "norm1.");
+    attn_.load(weights, prefix + "attn.");
+    norm2_.load(weights, prefix + "norm2.");
+    mlp_.load(weights, prefix + "mlp.");
+  }
+  /// Sets the name prefix used by parameters().
+  void set_prefix(const std::string& prefix) {
+    norm1_.set_prefix(prefix + "norm1.");
+    attn_.set_prefix(prefix + "attn.");
+    norm2_.set_prefix(prefix + "norm2.");
+    mlp_.set_prefix(prefix + "mlp.");
+  }
+
+  /// @param[in] x (B·T) × C  @param[in] batch B  @return (B·T) × C (reference to cache.y)
+  template <class Derived>
+  const Matrix& forward(const Eigen::MatrixBase<Derived>& x, Cache& cache,
+                        Eigen::Index batch = 1) const {
+    // x₁ = x + attn(norm1(x))
+    const Matrix& a = attn_.forward(norm1_.forward(x, cache.norm1), cache.attn, batch);
+    cache.x1 = x + a;
+    // y = x₁ + mlp(norm2(x₁))
+    const Matrix& m = mlp_.forward(norm2_.forward(cache.x1, cache.norm2), cache.mlp);
+    cache.y = cache.x1 + m;
+    return cache.y;
+  }
+
+  /// Backward; ACCUMULATES into every parameter gradient.
+  /// @param[in] dy (B·T) × C  @return dx (reference to cache.dx)
+  template <class Derived>
+  const Matrix& backward(const Eigen::MatrixBase<Derived>& dy, Cache& cache) {
+    if (dy.rows() != cache.y.rows() || dy.cols() != cache.y.cols())
+      detail::raise<invalid_argument>("TransformerBlock::backward", "dy is ", dy.rows(), "x",
+                                      dy.cols(), ", expected ", cache.y.rows(), "x", cache.y.cols(),
+                                      "; call forward with this cache first");
+    // forward was: y = x₁ + mlp(norm2(x₁))
+    const Matrix& dh2 = mlp_.backward(dy, cache.mlp);
+    cache.dx1 = dy + norm2_.backward(dh2, cache.norm2);
+    // forward was: x₁ = x + attn(norm1(x))
+    const Matrix& dh1 = attn_.backward(cache.dx1, cache.attn);
+    cache.dx = cache.dx1 + norm1_.backward(dh1, cache.norm1);
+    return cache.dx;
+  }
+
+  /// Resets the accumulated gradients to zero.
+  void zero_grad() {
+    norm1_.zero_grad();
+    attn_.zero_grad();
+    norm2_.zero_grad();
+    mlp_.zero_grad();
+  }
+  /// norm1.*, attn.qkv.*, attn.proj.*, norm2.*, mlp.fc1.*, mlp.fc2.* (state_dict order).
+  std::vector<Parameter<Scalar>> parameters() {
+    auto p = norm1_.parameters();
+    detail::append(p, attn_.parameters());
+    detail::append(p, norm2_.parameters());
+    detail::append(p, mlp_.parameters());
+    return p;
+  }
+  LayerNorm<Scalar, Backend>& norm1() { return norm1_; }
+  LayerNorm<Scalar, Backend>& norm2() { return norm2_; }
+  MultiHeadAttention<Scalar, Backend>& attn() { return attn_; }
+  Mlp<Scalar, Backend>& mlp() { return mlp_; }
+
+ private:
+  static Eigen::Index hidden(Eigen::Index dim, double ratio) {
+    const auto hdim = Eigen::Index(std::lround(double(dim) * ratio));
+    if (!(ratio > 0) || hdim < 1)
+      detail::raise<invalid_argument>("TransformerBlock", "mlp_ratio must give a hidden width ",
+                                      ">= 1, got ", ratio);
+    return hdim;
+  }
+  LayerNorm<Scalar, Backend> norm1_;
+  MultiHeadAttention<Scalar, Backend> attn_;
+  LayerNorm<Scalar, Backend> norm2_;
+  Mlp<Scalar, Backend> mlp_;
+};
+
+}  // namespace gmap::nn
