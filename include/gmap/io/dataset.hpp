@@ -1,0 +1,542 @@
+/// @file
+/// One GMAP dataset sample on disk (the layout of the public GMAP reproduction):
+/// DIR/<sample>/point_cloud.npy (N×3 float32, camera frame), seg_label.npy (N int64: 0 for the
+/// static body, k for the k-th movable part), movable_label.npy (N int64, 0/1) and
+/// joint_params.json (per movable part: type, axis, position, state, range, link name; the camera
+/// pose T_camera_object and the intrinsics), plus the split files DIR/train.txt, val.txt and
+/// test.txt (9:1:1 by instance, never by sample).
+#pragma once
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <array>
+#include <charconv>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <map>
+#include <memory>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "gmap/core/error.hpp"
+#include "gmap/io/npy.hpp"
+#include "gmap/kinematics/joint.hpp"
+
+namespace gmap::io {
+
+/// Ground truth of one movable part of a sample, in the cloud's (camera) frame, in gmap::Joint's
+/// conventions (unit axis o, axis point u, state s ∈ [0,1], range L).
+struct PartRecord {
+  int label = 1;           ///< the part's value in seg_label.npy (1, 2, ...)
+  std::string link_name;   ///< URDF link name of the part
+  std::string joint_name;  ///< URDF joint name
+  std::string semantic;    ///< e.g. "door", "drawer"
+  JointType type = JointType::revolute;
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();     ///< o, unit, camera frame
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();  ///< u, a point on the axis, camera frame
+  double state = 0;                                    ///< s ∈ [0, 1]
+  double range = 1;                                    ///< L (rad or m)
+
+  /// The part as a gmap::Joint<Scalar>.
+  template <class Scalar>
+  Joint<Scalar> joint() const {
+    Joint<Scalar> j;
+    j.type = type;
+    j.axis = axis.cast<Scalar>();
+    j.origin = position.cast<Scalar>();
+    j.state = Scalar(state);
+    j.range = Scalar(range);
+    return j;
+  }
+};
+
+/// Pinhole intrinsics as stored in joint_params.json (OpenCV camera frame: x right, y down,
+/// z forward; pixel centres at integer coordinates).
+struct CameraRecord {
+  int width = 640, height = 480;
+  double fx = 615, fy = 615, cx = 319.5, cy = 239.5;
+  /// Object-to-camera pose: p_camera = T_camera_object · p_object.
+  Eigen::Matrix4d T_camera_object = Eigen::Matrix4d::Identity();
+};
+
+/// Everything one sample folder holds.
+struct SampleRecord {
+  std::string instance;  ///< object instance (the split unit), e.g. "microwave_0003" or "7128"
+  std::string category;  ///< e.g. "Microwave"
+  Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> points;  ///< N×3, camera frame (m)
+  std::vector<std::int64_t> seg_label;      ///< N part labels (0 static, k: part with label k)
+  std::vector<std::int64_t> movable_label;  ///< N flags (1 on a movable part)
+  std::vector<PartRecord> parts;            ///< one per movable part
+  CameraRecord camera;
+  std::int64_t valid_pixels = 0;      ///< depth pixels the points were drawn from
+  bool with_replacement = false;      ///< true if valid_pixels < N
+  std::vector<double> joint_state_q;  ///< the raw joint vector q the object was posed at
+};
+
+namespace detail {
+
+/// A minimal JSON value for joint_params.json (objects, arrays, numbers, strings, bools, null).
+struct JsonValue {
+  enum Kind { null, boolean, number, string, array, object } kind = null;
+  bool b = false;
+  double num = 0;
+  std::string str;
+  std::vector<JsonValue> items;
+  std::vector<std::pair<std::string, JsonValue>> members;
+
+  const JsonValue* find(const std::string& key) const {
+    for (const auto& [k, v] : members)
+      if (k == key) return &v;
+    return nullptr;
+  }
+};
+
+class JsonParser {
+ public:
+  JsonParser(const std::string& text, std::string where) : s_(text), where_(std::move(where)) {}
+  JsonValue parse() {
+    JsonValue v = value(0);
+    ws();
+    if (i_ != s_.size()) fail("trailing characters");
+    return v;
+  }
+
+ private:
+  [[noreturn]] void fail(const char* what) {
+    gmap::detail::raise<runtime_error>("read_sample", "'", where_, "' is not valid JSON: ", what,
+                                       " at byte ", i_, "; rewrite the sample with gmap-data");
+  }
+  void ws() {
+    while (i_ < s_.size() && (s_[i_] == ' ' || s_[i_] == '\n' || s_[i_] == '\t' || s_[i_] == '\r'))
+      ++i_;
+  }
+  bool lit(const char* w) {
+    const std::size_t n = std::strlen(w);
+    if (s_.compare(i_, n, w) == 0) {
+      i_ += n;
+      return true;
+    }
+    return false;
+  }
+  std::string string_body() {
+    if (i_ >= s_.size() || s_[i_] != '"') fail("expected a string");
+    ++i_;
+    std::string out;
+    while (true) {
+      if (i_ >= s_.size()) fail("unterminated string");
+      const char c = s_[i_++];
+      if (c == '"') break;
+      if (c == '\\') {
+        if (i_ >= s_.size()) fail("unterminated escape");
+        const char e = s_[i_++];
+        switch (e) {
+          case '"':
+            out += '"';
+            break;
+          case '\\':
+            out += '\\';
+            break;
+          case '/':
+            out += '/';
+            break;
+          case 'n':
+            out += '\n';
+            break;
+          case 't':
+            out += '\t';
+            break;
+          case 'r':
+            out += '\r';
+            break;
+          case 'b':
+            out += '\b';
+            break;
+          case 'f':
+            out += '\f';
+            break;
+          case 'u': {
+            if (i_ + 4 > s_.size()) fail("bad \\u escape");
+            const unsigned cp = unsigned(std::stoul(s_.substr(i_, 4), nullptr, 16));
+            i_ += 4;
+            if (cp < 0x80)
+              out += char(cp);
+            else if (cp < 0x800)
+              out += char(0xC0 | (cp >> 6)), out += char(0x80 | (cp & 0x3F));
+            else
+              out += char(0xE0 | (cp >> 12)), out += char(0x80 | ((cp >> 6) & 0x3F)),
+                  out += char(0x80 | (cp & 0x3F));
+            break;
+          }
+          default:
+            fail("bad escape");
+        }
+      } else {
+        out += c;
+      }
+    }
+    return out;
+  }
+  JsonValue value(int depth) {
+    if (depth > 64) fail("nesting too deep");
+    ws();
+    if (i_ >= s_.size()) fail("unexpected end");
+    JsonValue v;
+    const char c = s_[i_];
+    if (c == '{') {
+      v.kind = JsonValue::object;
+      ++i_;
+      ws();
+      if (i_ < s_.size() && s_[i_] == '}') return ++i_, v;
+      while (true) {
+        ws();
+        std::string k = string_body();
+        ws();
+        if (i_ >= s_.size() || s_[i_] != ':') fail("expected ':'");
+        ++i_;
+        v.members.emplace_back(std::move(k), value(depth + 1));
+        ws();
+        if (i_ < s_.size() && s_[i_] == ',') {
+          ++i_;
+          continue;
+        }
+        if (i_ < s_.size() && s_[i_] == '}') {
+          ++i_;
+          break;
+        }
+        fail("expected ',' or '}'");
+      }
+    } else if (c == '[') {
+      v.kind = JsonValue::array;
+      ++i_;
+      ws();
+      if (i_ < s_.size() && s_[i_] == ']') return ++i_, v;
+      while (true) {
+        v.items.push_back(value(depth + 1));
+        ws();
+        if (i_ < s_.size() && s_[i_] == ',') {
+          ++i_;
+          continue;
+        }
+        if (i_ < s_.size() && s_[i_] == ']') {
+          ++i_;
+          break;
+        }
+        fail("expected ',' or ']'");
+      }
+    } else if (c == '"') {
+      v.kind = JsonValue::string;
+      v.str = string_body();
+    } else if (lit("true")) {
+      v.kind = JsonValue::boolean, v.b = true;
+    } else if (lit("false")) {
+      v.kind = JsonValue::boolean, v.b = false;
+    } else if (lit("null")) {
+      v.kind = JsonValue::null;
+    } else {
+      v.kind = JsonValue::number;
+      const char* b = s_.data() + i_;
+      const char* e = s_.data() + s_.size();
+      if (b < e && *b == '+') fail("bad number");
+      auto r = std::from_chars(b, e, v.num);
+      if (r.ec != std::errc()) fail("bad number");
+      i_ += std::size_t(r.ptr - b);
+    }
+    return v;
+  }
+  const std::string& s_;
+  std::string where_;
+  std::size_t i_ = 0;
+};
+
+inline std::string json_number(double x) {
+  if (!std::isfinite(x)) return "null";
+  char buf[64];
+  auto r = std::to_chars(buf, buf + sizeof(buf), x);
+  return std::string(buf, r.ptr);
+}
+
+inline std::string json_string(const std::string& s) {
+  std::string out = "\"";
+  for (const char c : s) {
+    if (c == '"')
+      out += "\\\"";
+    else if (c == '\\')
+      out += "\\\\";
+    else if (c == '\n')
+      out += "\\n";
+    else if (static_cast<unsigned char>(c) < 0x20) {
+      char buf[8];
+      std::snprintf(buf, sizeof(buf), "\\u%04x", unsigned(static_cast<unsigned char>(c)));
+      out += buf;
+    } else
+      out += c;
+  }
+  return out + "\"";
+}
+
+inline std::string json_vec3(const Eigen::Vector3d& v) {
+  return "[" + json_number(v.x()) + ", " + json_number(v.y()) + ", " + json_number(v.z()) + "]";
+}
+
+[[noreturn]] inline void json_bad(const std::string& where, const std::string& what) {
+  gmap::detail::raise<runtime_error>(
+      "read_sample", "'", where, "': ", what,
+      "; the file must be a joint_params.json written by gmap::io::write_sample");
+}
+
+inline const JsonValue& json_get(const JsonValue& o, const char* key, JsonValue::Kind kind,
+                                 const std::string& where) {
+  const JsonValue* v = o.find(key);
+  if (v == nullptr) json_bad(where, std::string("missing key '") + key + "'");
+  if (v->kind != kind) json_bad(where, std::string("key '") + key + "' has the wrong type");
+  return *v;
+}
+
+inline Eigen::Vector3d json_get_vec3(const JsonValue& o, const char* key,
+                                     const std::string& where) {
+  const JsonValue& a = json_get(o, key, JsonValue::array, where);
+  if (a.items.size() != 3) json_bad(where, std::string("key '") + key + "' must hold 3 numbers");
+  Eigen::Vector3d v;
+  for (int i = 0; i < 3; ++i) {
+    if (a.items[std::size_t(i)].kind != JsonValue::number)
+      json_bad(where, std::string("key '") + key + "' must hold 3 numbers");
+    v[i] = a.items[std::size_t(i)].num;
+  }
+  return v;
+}
+
+}  // namespace detail
+
+/// The joint_params.json text of a sample (see the file comment for the keys).
+inline std::string joint_params_json(const SampleRecord& r) {
+  using detail::json_number;
+  using detail::json_string;
+  std::ostringstream o;
+  o << "{\n  \"instance\": " << json_string(r.instance)
+    << ",\n  \"category\": " << json_string(r.category)
+    << ",\n  \"num_points\": " << r.points.rows() << ",\n  \"valid_pixels\": " << r.valid_pixels
+    << ",\n  \"with_replacement\": " << (r.with_replacement ? "true" : "false")
+    << ",\n  \"camera\": {\n    \"frame\": \"opencv (x right, y down, z forward)\",\n"
+    << "    \"width\": " << r.camera.width << ", \"height\": " << r.camera.height
+    << ", \"fx\": " << json_number(r.camera.fx) << ", \"fy\": " << json_number(r.camera.fy)
+    << ", \"cx\": " << json_number(r.camera.cx) << ", \"cy\": " << json_number(r.camera.cy)
+    << ",\n    \"T_camera_object\": [";
+  for (int i = 0; i < 4; ++i) {
+    o << (i ? ", [" : "[");
+    for (int j = 0; j < 4; ++j) o << (j ? ", " : "") << json_number(r.camera.T_camera_object(i, j));
+    o << "]";
+  }
+  o << "]\n  },\n  \"joint_state_q\": [";
+  for (std::size_t i = 0; i < r.joint_state_q.size(); ++i)
+    o << (i ? ", " : "") << json_number(r.joint_state_q[i]);
+  o << "],\n  \"parts\": [";
+  for (std::size_t k = 0; k < r.parts.size(); ++k) {
+    const PartRecord& p = r.parts[k];
+    o << (k ? ",\n" : "\n") << "    {\"label\": " << p.label
+      << ", \"link_name\": " << json_string(p.link_name)
+      << ", \"joint_name\": " << json_string(p.joint_name)
+      << ", \"semantic\": " << json_string(p.semantic) << ", \"type\": \""
+      << (p.type == JointType::revolute ? "revolute" : "prismatic")
+      << "\", \"axis\": " << detail::json_vec3(p.axis)
+      << ", \"position\": " << detail::json_vec3(p.position)
+      << ", \"state\": " << json_number(p.state) << ", \"range\": " << json_number(p.range) << "}";
+  }
+  o << (r.parts.empty() ? "]\n}\n" : "\n  ]\n}\n");
+  return o.str();
+}
+
+/// Whether DIR/<name> is a complete sample folder (a previous run wrote and renamed it).
+inline bool sample_exists(const std::filesystem::path& dir, const std::string& name) {
+  const auto d = dir / name;
+  return std::filesystem::is_regular_file(d / "joint_params.json") &&
+         std::filesystem::is_regular_file(d / "point_cloud.npy");
+}
+
+/// Writes one sample as DIR/<name>/: the files go into DIR/<name>.tmp/, which is then renamed,
+/// so an interrupted run never leaves a half-written DIR/<name>. An existing DIR/<name> is
+/// replaced.
+/// @param[in] r  seg_label and movable_label must have r.points.rows() entries
+/// @throws gmap::invalid_argument if the label counts differ from the point count or name is
+///         empty or contains '/'
+/// @throws gmap::runtime_error if a file cannot be written
+inline void write_sample(const std::filesystem::path& dir, const std::string& name,
+                         const SampleRecord& r) {
+  namespace fs = std::filesystem;
+  if (name.empty() || name.find('/') != std::string::npos || name == "." || name == "..")
+    gmap::detail::raise<invalid_argument>("write_sample", "bad sample name '", name,
+                                          "'; use a plain folder name");
+  const std::size_t n = std::size_t(r.points.rows());
+  if (r.seg_label.size() != n || r.movable_label.size() != n)
+    gmap::detail::raise<invalid_argument>(
+        "write_sample", "seg_label has ", r.seg_label.size(), " and movable_label ",
+        r.movable_label.size(), " entries but there are ", n, " points; give one label per point");
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec)
+    gmap::detail::raise<runtime_error>("write_sample", "cannot create '", dir.string(),
+                                       "': ", ec.message());
+  const fs::path tmp = dir / (name + ".tmp");
+  const fs::path final_dir = dir / name;
+  fs::remove_all(tmp, ec);
+  fs::create_directories(tmp, ec);
+  if (ec)
+    gmap::detail::raise<runtime_error>("write_sample", "cannot create '", tmp.string(),
+                                       "': ", ec.message());
+  write_npy(tmp / "point_cloud.npy", r.points.data(), {std::int64_t(n), 3});
+  write_npy(tmp / "seg_label.npy", r.seg_label.data(), {std::int64_t(n)});
+  write_npy(tmp / "movable_label.npy", r.movable_label.data(), {std::int64_t(n)});
+  detail::write_file_atomic(tmp / "joint_params.json", joint_params_json(r), "write_sample");
+  fs::remove_all(final_dir, ec);
+  fs::rename(tmp, final_dir, ec);
+  if (ec)
+    gmap::detail::raise<runtime_error>("write_sample", "cannot rename '", tmp.string(), "' to '",
+                                       final_dir.string(), "': ", ec.message());
+}
+
+/// Reads the sample folder `sample_dir` written by write_sample.
+/// @throws gmap::runtime_error naming the file if a file is missing or malformed, or the label
+///         files do not match the cloud
+inline SampleRecord read_sample(const std::filesystem::path& sample_dir) {
+  SampleRecord r;
+  const auto P = read_npy_matrix<float>(sample_dir / "point_cloud.npy", 3);
+  r.points = P;
+  auto labels = [&](const char* file) {
+    const NpyArray a = read_npy(sample_dir / file);
+    if (a.shape.size() != 1 || a.shape[0] != P.rows())
+      gmap::detail::raise<runtime_error>("read_sample", "'", (sample_dir / file).string(),
+                                         "' must be a 1-D array of ", P.rows(), " labels");
+    if (a.dtype == NpyDType::f32 || a.dtype == NpyDType::f64)
+      gmap::detail::raise<runtime_error>("read_sample", "'", (sample_dir / file).string(),
+                                         "' holds floats; labels must be integers");
+    return a.values<std::int64_t>();
+  };
+  r.seg_label = labels("seg_label.npy");
+  r.movable_label = labels("movable_label.npy");
+
+  const std::string where = (sample_dir / "joint_params.json").string();
+  std::ifstream in(sample_dir / "joint_params.json", std::ios::binary);
+  if (!in) gmap::detail::raise<runtime_error>("read_sample", "cannot open '", where, "'");
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const detail::JsonValue root = detail::JsonParser(text, where).parse();
+  using K = detail::JsonValue;
+  if (root.kind != K::object) detail::json_bad(where, "the top level must be an object");
+  r.instance = detail::json_get(root, "instance", K::string, where).str;
+  r.category = detail::json_get(root, "category", K::string, where).str;
+  r.valid_pixels = std::int64_t(detail::json_get(root, "valid_pixels", K::number, where).num);
+  r.with_replacement = detail::json_get(root, "with_replacement", K::boolean, where).b;
+  const K& cam = detail::json_get(root, "camera", K::object, where);
+  r.camera.width = int(detail::json_get(cam, "width", K::number, where).num);
+  r.camera.height = int(detail::json_get(cam, "height", K::number, where).num);
+  r.camera.fx = detail::json_get(cam, "fx", K::number, where).num;
+  r.camera.fy = detail::json_get(cam, "fy", K::number, where).num;
+  r.camera.cx = detail::json_get(cam, "cx", K::number, where).num;
+  r.camera.cy = detail::json_get(cam, "cy", K::number, where).num;
+  const K& T = detail::json_get(cam, "T_camera_object", K::array, where);
+  if (T.items.size() != 4) detail::json_bad(where, "T_camera_object must be 4×4");
+  for (int i = 0; i < 4; ++i) {
+    const K& row = T.items[std::size_t(i)];
+    if (row.kind != K::array || row.items.size() != 4)
+      detail::json_bad(where, "T_camera_object must be 4×4");
+    for (int j = 0; j < 4; ++j) {
+      if (row.items[std::size_t(j)].kind != K::number)
+        detail::json_bad(where, "T_camera_object must hold numbers");
+      r.camera.T_camera_object(i, j) = row.items[std::size_t(j)].num;
+    }
+  }
+  if (const K* q = root.find("joint_state_q"); q != nullptr && q->kind == K::array)
+    for (const K& x : q->items) r.joint_state_q.push_back(x.kind == K::number ? x.num : 0.0);
+  const K& parts = detail::json_get(root, "parts", K::array, where);
+  for (const K& p : parts.items) {
+    if (p.kind != K::object) detail::json_bad(where, "each part must be an object");
+    PartRecord pr;
+    pr.label = int(detail::json_get(p, "label", K::number, where).num);
+    pr.link_name = detail::json_get(p, "link_name", K::string, where).str;
+    pr.joint_name = detail::json_get(p, "joint_name", K::string, where).str;
+    pr.semantic = detail::json_get(p, "semantic", K::string, where).str;
+    const std::string& t = detail::json_get(p, "type", K::string, where).str;
+    if (t == "revolute")
+      pr.type = JointType::revolute;
+    else if (t == "prismatic")
+      pr.type = JointType::prismatic;
+    else
+      detail::json_bad(where, "part type '" + t + "' is neither revolute nor prismatic");
+    pr.axis = detail::json_get_vec3(p, "axis", where);
+    pr.position = detail::json_get_vec3(p, "position", where);
+    pr.state = detail::json_get(p, "state", K::number, where).num;
+    pr.range = detail::json_get(p, "range", K::number, where).num;
+    r.parts.push_back(pr);
+  }
+  return r;
+}
+
+/// Instance-level 9:1:1 split. Instances are sorted, shuffled with `seed` (Fisher–Yates over
+/// std::mt19937_64, index drawn by a plain modulo so the result is the same on every standard
+/// library), then the first round(9/11·n) go to train, the next round(1/11·n) to val, the rest to
+/// test; with n ≥ 3 each split gets at least one instance.
+/// @return {train, val, test} instance names
+inline std::array<std::vector<std::string>, 3> split_instances(std::vector<std::string> instances,
+                                                               std::uint64_t seed) {
+  std::sort(instances.begin(), instances.end());
+  instances.erase(std::unique(instances.begin(), instances.end()), instances.end());
+  std::mt19937_64 rng(seed);
+  for (std::size_t i = instances.size(); i > 1; --i)
+    std::swap(instances[i - 1], instances[rng() % i]);
+  const std::size_t n = instances.size();
+  std::size_t n_val = (n + 5) / 11, n_test = (n + 5) / 11;  // round(n/11)
+  if (n >= 3) n_val = std::max<std::size_t>(n_val, 1), n_test = std::max<std::size_t>(n_test, 1);
+  if (n_val + n_test > n) n_val = n_test = 0;
+  const std::size_t n_train = n - n_val - n_test;
+  std::array<std::vector<std::string>, 3> out;
+  out[0].assign(instances.begin(), instances.begin() + std::ptrdiff_t(n_train));
+  out[1].assign(instances.begin() + std::ptrdiff_t(n_train),
+                instances.begin() + std::ptrdiff_t(n_train + n_val));
+  out[2].assign(instances.begin() + std::ptrdiff_t(n_train + n_val), instances.end());
+  return out;
+}
+
+/// Writes DIR/train.txt, val.txt, test.txt: one sample name per line, sorted, every sample of an
+/// instance in the same file (split_instances decides which).
+/// @param[in] samples_by_instance  instance name → its sample folder names
+/// @throws gmap::runtime_error if a file cannot be written
+inline void write_splits(const std::filesystem::path& dir,
+                         const std::map<std::string, std::vector<std::string>>& samples_by_instance,
+                         std::uint64_t seed) {
+  std::vector<std::string> inst;
+  for (const auto& [k, v] : samples_by_instance) inst.push_back(k);
+  const auto splits = split_instances(inst, seed);
+  const char* files[3] = {"train.txt", "val.txt", "test.txt"};
+  for (int s = 0; s < 3; ++s) {
+    std::vector<std::string> names;
+    for (const auto& i : splits[std::size_t(s)]) {
+      const auto& v = samples_by_instance.at(i);
+      names.insert(names.end(), v.begin(), v.end());
+    }
+    std::sort(names.begin(), names.end());
+    std::string text;
+    for (const auto& n : names) text += n + "\n";
+    detail::write_file_atomic(dir / files[s], text, "write_splits");
+  }
+}
+
+/// Reads one split file (one sample name per line; blank lines skipped).
+/// @throws gmap::runtime_error if it cannot be opened
+inline std::vector<std::string> read_split(const std::filesystem::path& file) {
+  std::ifstream in(file);
+  if (!in) gmap::detail::raise<runtime_error>("read_split", "cannot open '", file.string(), "'");
+  std::vector<std::string> out;
+  std::string line;
+  while (std::getline(in, line)) {
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
+    if (!line.empty()) out.push_back(line);
+  }
+  return out;
+}
+
+}  // namespace gmap::io
