@@ -49,8 +49,9 @@ TEST(Init, NormalQuantileInvertsTheCdf) {
   for (double p :
        {1e-300, 1e-20, 1e-6, 0.01, 0.02425, 0.1, 0.3, 0.5, 0.7, 0.97575, 0.99, 0.999999}) {
     const double x = gmap::detail::normal_quantile(p);
-    // Relative error in p after one Halley refinement: a few ulps.
-    EXPECT_NEAR(Phi(x), p, 1e-13 * p) << p;
+    // Relative error in p after one Halley refinement: ~1e-16 near the centre, limited by erfc in
+    // the far tail.
+    EXPECT_NEAR(Phi(x), p, 1e-12 * p) << p;
   }
   // The published 97.5 % point of the standard normal.
   EXPECT_NEAR(gmap::detail::normal_quantile(0.975), 1.959963984540054, 1e-14);

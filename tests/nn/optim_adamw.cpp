@@ -54,7 +54,8 @@ std::vector<Block<Scalar>> make_blocks(std::uint64_t seed) {
   const int shapes[][2] = {{3, 4}, {1, 4}, {5, 1}, {2, 2}};
   for (int k = 0; k < 4; ++k) {
     Block<Scalar> b;
-    b.name = "p" + std::to_string(k);
+    b.name = std::to_string(k);
+    b.name.insert(0, 1, 'p');
     b.value.resize(shapes[k][0], shapes[k][1]);
     b.grad.setZero(shapes[k][0], shapes[k][1]);
     for (Eigen::Index i = 0; i < b.value.size(); ++i) b.value.data()[i] = Scalar(n(rng));
@@ -162,9 +163,10 @@ TYPED_TEST(AdamWTest, MinimizesAQuadratic) {
   using Scalar = TypeParam;
   Block<Scalar> b;
   b.name = "x";
-  b.value = gmap::RowMatrix<Scalar>::Constant(1, 3, Scalar(5));
-  b.grad = gmap::RowMatrix<Scalar>::Zero(1, 3);
-  const gmap::RowMatrix<Scalar> target = (gmap::RowMatrix<Scalar>(1, 3) << 1, -2, 0.5).finished();
+  b.value = gmap::RowMatrix<Scalar>::Constant(1, 4, Scalar(5));
+  b.grad = gmap::RowMatrix<Scalar>::Zero(1, 4);
+  const gmap::RowMatrix<Scalar> target =
+      (gmap::RowMatrix<Scalar>(1, 4) << 1, -2, 0.5, 0).finished();
   gmap::nn::AdamWOptions o;
   o.lr = 0.05;
   o.weight_decay = 0;

@@ -22,12 +22,12 @@ namespace gmap::nn {
 /// (1 − lr·wd, lr / (1 − β1^t), √(1 − β2^t)) are computed in double and rounded to Scalar once,
 /// which is what makes a float run match libtorch's float run to the last few ulps.
 struct AdamWOptions {
-  double lr = 1e-3;             ///< learning rate ≥ 0 (a schedule may change it between steps)
-  double beta1 = 0.9;           ///< first-moment decay, 0 ≤ β1 < 1
-  double beta2 = 0.999;         ///< second-moment decay, 0 ≤ β2 < 1
-  double eps = 1e-8;            ///< added to √v̂ (not inside the root), ≥ 0
-  double weight_decay = 1e-2;   ///< decoupled decay λ ≥ 0
-  bool amsgrad = false;         ///< use the running maximum of v (Reddi et al., ICLR 2018)
+  double lr = 1e-3;            ///< learning rate ≥ 0 (a schedule may change it between steps)
+  double beta1 = 0.9;          ///< first-moment decay, 0 ≤ β1 < 1
+  double beta2 = 0.999;        ///< second-moment decay, 0 ≤ β2 < 1
+  double eps = 1e-8;           ///< added to √v̂ (not inside the root), ≥ 0
+  double weight_decay = 1e-2;  ///< decoupled decay λ ≥ 0
+  bool amsgrad = false;        ///< use the running maximum of v (Reddi et al., ICLR 2018)
 };
 
 /// AdamW over a set of parameters (the views returned by layers' `parameters()`).
@@ -71,9 +71,10 @@ class AdamW {
       const auto& p = parameters_[i];
       if (!p.trainable) continue;
       if (p.grad.rows() != p.value.rows() || p.grad.cols() != p.value.cols())
-        gmap::detail::raise<invalid_argument>("AdamW", "parameter '", p.name, "' has a ", p.grad.rows(),
-                                        "x", p.grad.cols(), " gradient for a ", p.value.rows(),
-                                        "x", p.value.cols(), " value; pass the layer's parameters()");
+        gmap::detail::raise<invalid_argument>("AdamW", "parameter '", p.name, "' has a ",
+                                              p.grad.rows(), "x", p.grad.cols(), " gradient for a ",
+                                              p.value.rows(), "x", p.value.cols(),
+                                              " value; pass the layer's parameters()");
       state_[i].exp_avg = Matrix::Zero(p.value.rows(), p.value.cols());
       state_[i].exp_avg_sq = Matrix::Zero(p.value.rows(), p.value.cols());
       if (options_.amsgrad) state_[i].max_exp_avg_sq = Matrix::Zero(p.value.rows(), p.value.cols());
@@ -133,7 +134,8 @@ class AdamW {
   /// @throws gmap::invalid_argument if lr < 0 or not finite
   void set_lr(double lr) {
     if (!(lr >= 0.0) || !std::isfinite(lr))
-      gmap::detail::raise<invalid_argument>("AdamW::set_lr", "lr = ", lr, " must be finite and >= 0");
+      gmap::detail::raise<invalid_argument>("AdamW::set_lr", "lr = ", lr,
+                                            " must be finite and >= 0");
     options_.lr = lr;
   }
   /// The learning rate of the next step().
@@ -145,7 +147,8 @@ class AdamW {
   /// Restores the step counter (with the moments, when resuming; see training_state.hpp).
   /// @throws gmap::invalid_argument if steps < 0
   void set_steps(std::int64_t steps) {
-    if (steps < 0) gmap::detail::raise<invalid_argument>("AdamW::set_steps", "steps = ", steps, " < 0");
+    if (steps < 0)
+      gmap::detail::raise<invalid_argument>("AdamW::set_steps", "steps = ", steps, " < 0");
     steps_ = steps;
   }
 
@@ -163,12 +166,12 @@ class AdamW {
       gmap::detail::raise<invalid_argument>(function, "lr = ", o.lr, " must be finite and >= 0");
     if (!(o.beta1 >= 0.0 && o.beta1 < 1.0) || !(o.beta2 >= 0.0 && o.beta2 < 1.0))
       gmap::detail::raise<invalid_argument>(function, "betas (", o.beta1, ", ", o.beta2,
-                                      ") must lie in [0, 1)");
+                                            ") must lie in [0, 1)");
     if (!(o.eps >= 0.0) || !finite(o.eps))
       gmap::detail::raise<invalid_argument>(function, "eps = ", o.eps, " must be finite and >= 0");
     if (!(o.weight_decay >= 0.0) || !finite(o.weight_decay))
       gmap::detail::raise<invalid_argument>(function, "weight_decay = ", o.weight_decay,
-                                      " must be finite and >= 0");
+                                            " must be finite and >= 0");
   }
 
  private:

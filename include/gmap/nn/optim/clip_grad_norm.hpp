@@ -34,10 +34,11 @@ Scalar clip_grad_norm(std::vector<Parameter<Scalar>>& parameters, double max_nor
   using std::pow;
   using std::sqrt;
   if (!(max_norm >= 0.0))
-    gmap::detail::raise<invalid_argument>("clip_grad_norm", "max_norm = ", max_norm, " must be >= 0");
+    gmap::detail::raise<invalid_argument>("clip_grad_norm", "max_norm = ", max_norm,
+                                          " must be >= 0");
   if (!(norm_type >= 1.0))
     gmap::detail::raise<invalid_argument>("clip_grad_norm", "norm_type = ", norm_type,
-                                    " must be >= 1 (or infinity for the max norm)");
+                                          " must be >= 1 (or infinity for the max norm)");
   const bool inf_norm = std::isinf(norm_type);
   const Scalar p = Scalar(norm_type);
   // Pass 1: per-parameter norms combined into the global one (PyTorch stacks them; same maths).
@@ -62,9 +63,10 @@ Scalar clip_grad_norm(std::vector<Parameter<Scalar>>& parameters, double max_nor
   if (!any) return Scalar(0);
   if (!inf_norm) total = norm_type == 2.0 ? sqrt(total) : pow(total, Scalar(1) / p);
   if (error_if_nonfinite && !std::isfinite(double(total)))
-    gmap::detail::raise<runtime_error>("clip_grad_norm", "the total gradient norm is ", double(total),
-                                 "; the gradients contain NaN or inf (lower the learning rate, "
-                                 "or pass error_if_nonfinite = false)");
+    gmap::detail::raise<runtime_error>(
+        "clip_grad_norm", "the total gradient norm is ", double(total),
+        "; the gradients contain NaN or inf (lower the learning rate, "
+        "or pass error_if_nonfinite = false)");
   // Pass 2: scale by min(1, max_norm / (total + 1e-6)).
   const Scalar coef = Scalar(max_norm) / (total + Scalar(1e-6));
   if (coef < Scalar(1) || std::isnan(double(coef)))

@@ -37,16 +37,17 @@ class CosineSchedule {
   explicit CosineSchedule(CosineScheduleOptions options) : o_(options) {
     auto bad = [](double x) { return !(x >= 0.0) || !std::isfinite(x); };
     if (bad(o_.base_lr) || bad(o_.min_lr) || bad(o_.warmup_start_lr))
-      gmap::detail::raise<invalid_argument>("CosineSchedule", "learning rates must be finite and >= 0");
+      gmap::detail::raise<invalid_argument>("CosineSchedule",
+                                            "learning rates must be finite and >= 0");
     if (o_.min_lr > o_.base_lr)
       gmap::detail::raise<invalid_argument>("CosineSchedule", "min_lr = ", o_.min_lr,
-                                      " exceeds base_lr = ", o_.base_lr);
+                                            " exceeds base_lr = ", o_.base_lr);
     if (o_.total_steps < 1)
       gmap::detail::raise<invalid_argument>("CosineSchedule", "total_steps = ", o_.total_steps,
-                                      " must be >= 1");
+                                            " must be >= 1");
     if (o_.warmup_steps < 0 || o_.warmup_steps > o_.total_steps)
       gmap::detail::raise<invalid_argument>("CosineSchedule", "warmup_steps = ", o_.warmup_steps,
-                                      " must lie in [0, total_steps = ", o_.total_steps, "]");
+                                            " must lie in [0, total_steps = ", o_.total_steps, "]");
   }
 
   /// The learning rate for step t (t ≥ 0; t ≥ total_steps gives min_lr).
