@@ -260,7 +260,7 @@ int main(int argc, char** argv) {
         fs::path p(u);
         if (fs::is_directory(p)) p /= "mobility.urdf";
         try {
-          objects.push_back(gmap_data::load_partnet(p));
+          objects.push_back(gmap::scene::load_partnet_mobility<double>(p.parent_path().string()));
         } catch (const std::exception& e) {
           std::fprintf(stderr, "gmap-data: refused %s: %s\n", p.string().c_str(), e.what());
           ++refused;
