@@ -184,8 +184,8 @@ void write_npy(const std::filesystem::path& path, const T* data,
 /// @param[in] M  any dense matrix of float, double, int32_t, int64_t or uint8_t
 /// @throws gmap::runtime_error if the file cannot be written
 template <class Derived>
-void write_npy(const std::filesystem::path& path, const Eigen::DenseBase<Derived>& M,
-               bool as_vector = false) {
+void write_npy_matrix(const std::filesystem::path& path, const Eigen::DenseBase<Derived>& M,
+                      bool as_vector = false) {
   using T = typename Derived::Scalar;
   Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> R = M;
   std::vector<std::int64_t> shape;
@@ -224,7 +224,8 @@ inline NpyArray read_npy(const std::filesystem::path& path) {
   if (bytes.size() < hstart + hlen) detail::npy_bad(p, "truncated header");
   const std::string h = bytes.substr(hstart, hlen);
   auto value_of = [&](const std::string& key) -> std::string {
-    const std::size_t k = h.find("'" + key + "'");
+    std::size_t k = h.find("'" + key + "'");
+    if (k == std::string::npos) k = h.find("\"" + key + "\"");
     if (k == std::string::npos) detail::npy_bad(p, "header has no '" + key + "'");
     std::size_t c = h.find(':', k);
     if (c == std::string::npos) detail::npy_bad(p, "header key '" + key + "' has no value");
