@@ -1,0 +1,10 @@
+# One test per geometry header (STYLE R10).
+gmap_add_test(test_geometry_normalize normalize.cpp)
+gmap_add_test(test_geometry_farthest_point_sampling farthest_point_sampling.cpp)
+gmap_add_test(test_geometry_knn knn.cpp)
+gmap_add_test(test_geometry_multi_scale_patches multi_scale_patches.cpp)
+gmap_add_test(test_geometry_feature_propagation feature_propagation.cpp)
+gmap_add_test(test_geometry_normal_estimation normal_estimation.cpp)
+if(TARGET gmap::nanoflann)
+  gmap_add_test(test_geometry_knn_nanoflann knn_nanoflann.cpp LIBS gmap::nanoflann)
+endif()
