@@ -1,0 +1,435 @@
+/// @file
+/// gmap::Command: the user's instruction ("open the drawer to 40%", or JSON
+/// {"part": 2, "target": 0.4}) as a part reference plus a target state or a delta.
+#pragma once
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstdlib>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include "gmap/core/error.hpp"
+
+namespace gmap {
+
+/// The verb of a command.
+enum class CommandAction { open = 0, close = 1 };
+/// What kind of part a command names.
+enum class PartKind { any = 0, part = 1, door = 2, drawer = 3 };
+/// A spatial qualifier of the part ("left door").
+enum class PartSide { none = 0, left = 1, right = 2, top = 3, bottom = 4 };
+
+/// The part a command refers to. `kind == any` means no part was named (the pipeline picks the
+/// only or the most likely articulated part); `index` is the number as written ("door 1" → 1,
+/// "part 2" → 2; −1 when absent); `side` is set by "left/right/top/bottom door|drawer".
+struct PartRef {
+  PartKind kind = PartKind::any;   ///< part, door, drawer, or any (not named)
+  int index = -1;                  ///< the number as written, −1 if none
+  PartSide side = PartSide::none;  ///< left/right/top/bottom, or none
+  /// True when the command named a part at all.
+  bool specified() const { return kind != PartKind::any; }
+  /// Equality of all fields.
+  bool operator==(const PartRef&) const = default;
+};
+
+/// A parsed articulation command.
+///
+/// `relative == false`: `value` is the absolute target state s' ∈ [0, 1] (0 closed, 1 fully
+/// open; "close to 30%" means s' = 0.3). `relative == true`: `value` is a signed delta in
+/// [−1, 1] ("open by 20%" → +0.2, "close by 20%" → −0.2). Use apply() to get s'.
+struct Command {
+  CommandAction action = CommandAction::open;  ///< open or close
+  PartRef part;                                ///< the named part (or any)
+  bool relative = false;                       ///< value is a delta ("by")
+  double value = 1.0;                          ///< s' (absolute) or Δs (relative)
+
+  /// The accepted forms, as listed in every parse error.
+  static constexpr const char* accepted_forms =
+      "accepted forms: \"open\" | \"close\" [the] [PART] [to|by] [N%], PART = \"part K\" | "
+      "\"door [K]\" | \"drawer [K]\" | \"left|right|top|bottom door|drawer [K]\"; e.g. \"open "
+      "the drawer to 40%\", \"close door 1 by 20%\", \"open the left door\"; or JSON "
+      "{\"part\": 2, \"target\": 0.4} with optional \"action\" (\"open\"/\"close\") and "
+      "\"delta\" (signed, instead of \"target\"); \"part\" may also be a string like "
+      "\"left door\"";
+
+  /// Parses a command, case-insensitively. "open" alone means s' = 1, "close" alone s' = 0;
+  /// "to N%" (or a bare "N%") is absolute, "by N%" relative (signed by the verb); N ∈ [0, 100].
+  /// Text that starts with '{' is parsed as the JSON form (a flat object; keys "part"
+  /// (integer or part string), "target" ∈ [0, 1], "delta" ∈ [−1, 1], "action").
+  /// @param[in] text  the command
+  /// @throws gmap::invalid_argument quoting the text and listing the accepted forms
+  static Command parse(std::string_view text);
+
+  /// The clamped absolute target for a part currently at s_current: value for an absolute
+  /// command, clamp(s_current + value, 0, 1) for a relative one.
+  /// @throws gmap::invalid_argument if s_current is NaN or outside [0, 1]
+  double apply(double s_current) const {
+    if (!(s_current >= 0.0 && s_current <= 1.0))
+      detail::raise<invalid_argument>("Command::apply", "s_current = ", s_current,
+                                      " is outside [0, 1]; pass the part's normalized state");
+    if (!relative) return value;
+    return std::clamp(s_current + value, 0.0, 1.0);
+  }
+};
+
+namespace detail {
+
+[[noreturn]] inline void command_error(std::string_view text, const std::string& why) {
+  raise<invalid_argument>("Command::parse", "cannot parse \"", std::string(text), "\": ", why, "; ",
+                          Command::accepted_forms);
+}
+
+/// Parses a non-negative decimal number (digits with an optional fraction); false otherwise.
+inline bool parse_number(const std::string& s, double& out) {
+  if (s.empty()) return false;
+  int dots = 0, digits = 0;
+  for (char c : s) {
+    if (c == '.') {
+      ++dots;
+    } else if (std::isdigit(static_cast<unsigned char>(c))) {
+      ++digits;
+    } else {
+      return false;
+    }
+  }
+  if (dots > 1 || digits == 0) return false;
+  out = std::strtod(s.c_str(), nullptr);
+  return true;
+}
+
+inline bool parse_integer(const std::string& s, int& out) {
+  if (s.empty() || s.size() > 6) return false;
+  for (char c : s)
+    if (!std::isdigit(static_cast<unsigned char>(c))) return false;
+  out = std::atoi(s.c_str());
+  return true;
+}
+
+/// Lower-cased tokens; "40%" splits into "40" and "%"; trailing '.' / '!' of the text dropped.
+inline std::vector<std::string> command_tokens(std::string_view text) {
+  std::string s(text);
+  for (char& c : s) c = char(std::tolower(static_cast<unsigned char>(c)));
+  while (!s.empty() &&
+         (s.back() == '.' || s.back() == '!' || std::isspace((unsigned char)s.back())))
+    s.pop_back();
+  std::vector<std::string> tokens;
+  std::string cur;
+  auto flush = [&] {
+    if (!cur.empty()) tokens.push_back(cur);
+    cur.clear();
+  };
+  for (char c : s) {
+    if (std::isspace(static_cast<unsigned char>(c))) {
+      flush();
+    } else if (c == '%') {
+      flush();
+      tokens.emplace_back("%");
+    } else {
+      cur.push_back(c);
+    }
+  }
+  flush();
+  return tokens;
+}
+
+inline bool side_of(const std::string& t, PartSide& side) {
+  if (t == "left")
+    side = PartSide::left;
+  else if (t == "right")
+    side = PartSide::right;
+  else if (t == "top")
+    side = PartSide::top;
+  else if (t == "bottom")
+    side = PartSide::bottom;
+  else
+    return false;
+  return true;
+}
+
+inline bool kind_of(const std::string& t, PartKind& kind) {
+  if (t == "door")
+    kind = PartKind::door;
+  else if (t == "drawer")
+    kind = PartKind::drawer;
+  else
+    return false;
+  return true;
+}
+
+/// Parses a part reference from tokens[i..]; advances i. Returns false if none starts at i.
+inline bool parse_part(const std::vector<std::string>& tk, std::size_t& i, PartRef& part,
+                       std::string_view text) {
+  auto is_pct = [&](std::size_t k) {
+    return k < tk.size() && (tk[k] == "%" || tk[k] == "percent");
+  };
+  std::size_t k = i;
+  if (k < tk.size() && tk[k] == "part") {
+    int idx;
+    if (k + 1 >= tk.size() || !parse_integer(tk[k + 1], idx) || is_pct(k + 2))
+      command_error(text, "\"part\" must be followed by its number (\"part 2\")");
+    part.kind = PartKind::part;
+    part.index = idx;
+    i = k + 2;
+    return true;
+  }
+  PartSide side = PartSide::none;
+  if (k < tk.size() && side_of(tk[k], side)) {
+    ++k;
+    PartKind kind;
+    if (k >= tk.size() || !kind_of(tk[k], kind))
+      command_error(text, "\"" + tk[k - 1] + "\" must be followed by \"door\" or \"drawer\"");
+  }
+  PartKind kind;
+  if (k < tk.size() && kind_of(tk[k], kind)) {
+    part.kind = kind;
+    part.side = side;
+    ++k;
+    int idx;
+    if (k < tk.size() && parse_integer(tk[k], idx) && !is_pct(k + 1)) {
+      part.index = idx;
+      ++k;
+    }
+    i = k;
+    return true;
+  }
+  return false;
+}
+
+/// A flat JSON value: number, string, bool or null.
+struct JsonValue {
+  enum Type { number, string, boolean, null } type = null;
+  double num = 0;
+  std::string str;
+  bool integral = false;
+};
+
+/// Parses a flat JSON object {"key": value, ...} (no nesting, no arrays).
+inline std::vector<std::pair<std::string, JsonValue>> parse_flat_json(std::string_view text) {
+  std::size_t i = 0;
+  auto fail = [&](const std::string& why) {
+    command_error(text, "JSON: " + why + " at offset " + std::to_string(i));
+  };
+  auto ws = [&] {
+    while (i < text.size() && std::isspace(static_cast<unsigned char>(text[i]))) ++i;
+  };
+  auto expect = [&](char c) {
+    ws();
+    if (i >= text.size() || text[i] != c) fail(std::string("expected '") + c + "'");
+    ++i;
+  };
+  auto read_string = [&]() {
+    expect('"');
+    std::string s;
+    while (true) {
+      if (i >= text.size()) fail("unterminated string");
+      char c = text[i++];
+      if (c == '"') break;
+      if (c == '\\') {
+        if (i >= text.size()) fail("unterminated escape");
+        char e = text[i++];
+        switch (e) {
+          case '"':
+            s.push_back('"');
+            break;
+          case '\\':
+            s.push_back('\\');
+            break;
+          case '/':
+            s.push_back('/');
+            break;
+          case 'n':
+            s.push_back('\n');
+            break;
+          case 't':
+            s.push_back('\t');
+            break;
+          default:
+            fail(std::string("unsupported escape \\") + e);
+        }
+      } else {
+        s.push_back(c);
+      }
+    }
+    return s;
+  };
+  std::vector<std::pair<std::string, JsonValue>> out;
+  expect('{');
+  ws();
+  if (i < text.size() && text[i] == '}') {
+    ++i;
+  } else {
+    while (true) {
+      std::string key = read_string();
+      for (const auto& kv : out)
+        if (kv.first == key) fail("duplicate key \"" + key + "\"");
+      expect(':');
+      ws();
+      JsonValue v;
+      if (i >= text.size()) fail("missing value");
+      const char c = text[i];
+      if (c == '"') {
+        v.type = JsonValue::string;
+        v.str = read_string();
+      } else if (c == '-' || std::isdigit(static_cast<unsigned char>(c))) {
+        std::size_t j = i;
+        if (text[j] == '-') ++j;
+        std::size_t digits_start = j;
+        while (j < text.size() && std::isdigit(static_cast<unsigned char>(text[j]))) ++j;
+        if (j == digits_start) fail("bad number");
+        bool integral = true;
+        if (j < text.size() && text[j] == '.') {
+          integral = false;
+          ++j;
+          std::size_t f = j;
+          while (j < text.size() && std::isdigit(static_cast<unsigned char>(text[j]))) ++j;
+          if (j == f) fail("bad number");
+        }
+        if (j < text.size() && (text[j] == 'e' || text[j] == 'E')) {
+          integral = false;
+          ++j;
+          if (j < text.size() && (text[j] == '+' || text[j] == '-')) ++j;
+          std::size_t f = j;
+          while (j < text.size() && std::isdigit(static_cast<unsigned char>(text[j]))) ++j;
+          if (j == f) fail("bad exponent");
+        }
+        v.type = JsonValue::number;
+        v.num = std::strtod(std::string(text.substr(i, j - i)).c_str(), nullptr);
+        v.integral = integral;
+        i = j;
+      } else if (text.substr(i, 4) == "true" || text.substr(i, 5) == "false") {
+        v.type = JsonValue::boolean;
+        v.num = text[i] == 't' ? 1 : 0;
+        i += text[i] == 't' ? 4 : 5;
+      } else if (text.substr(i, 4) == "null") {
+        v.type = JsonValue::null;
+        i += 4;
+      } else if (c == '{' || c == '[') {
+        fail("nested objects and arrays are not supported");
+      } else {
+        fail("unexpected character");
+      }
+      out.emplace_back(std::move(key), std::move(v));
+      ws();
+      if (i < text.size() && text[i] == ',') {
+        ++i;
+        continue;
+      }
+      expect('}');
+      break;
+    }
+  }
+  ws();
+  if (i != text.size()) fail("trailing characters after the object");
+  return out;
+}
+
+inline Command parse_json_command(std::string_view text) {
+  Command cmd;
+  bool has_action = false, has_target = false, has_delta = false;
+  for (const auto& [key, v] : parse_flat_json(text)) {
+    if (key == "part") {
+      if (v.type == JsonValue::number) {
+        if (!v.integral || v.num < 0 || v.num > 999999)
+          command_error(text, "\"part\" must be a non-negative integer or a part string");
+        cmd.part.kind = PartKind::part;
+        cmd.part.index = int(v.num);
+      } else if (v.type == JsonValue::string) {
+        std::vector<std::string> tk = command_tokens(v.str);
+        std::size_t i = 0;
+        if (!parse_part(tk, i, cmd.part, text) || i != tk.size())
+          command_error(text, "\"part\": \"" + v.str + "\" is not a part reference");
+      } else {
+        command_error(text, "\"part\" must be an integer or a string");
+      }
+    } else if (key == "target" || key == "delta") {
+      if (v.type != JsonValue::number) command_error(text, "\"" + key + "\" must be a number");
+      if (key == "target") {
+        if (!(v.num >= 0 && v.num <= 1))
+          command_error(text, "\"target\" must be in [0, 1] (a fraction, 0.4 for 40%)");
+        has_target = true;
+      } else {
+        if (!(v.num >= -1 && v.num <= 1))
+          command_error(text, "\"delta\" must be in [-1, 1] (a signed fraction)");
+        has_delta = true;
+      }
+      cmd.value = v.num;
+    } else if (key == "action") {
+      if (v.type != JsonValue::string) command_error(text, "\"action\" must be a string");
+      std::string a = v.str;
+      for (char& c : a) c = char(std::tolower(static_cast<unsigned char>(c)));
+      if (a == "open")
+        cmd.action = CommandAction::open;
+      else if (a == "close")
+        cmd.action = CommandAction::close;
+      else
+        command_error(text, "\"action\" must be \"open\" or \"close\"");
+      has_action = true;
+    } else {
+      command_error(text, "unknown key \"" + key + "\"");
+    }
+  }
+  if (has_target && has_delta) command_error(text, "give either \"target\" or \"delta\", not both");
+  if (!has_target && !has_delta) {
+    if (!has_action) command_error(text, "missing \"target\", \"delta\" or \"action\"");
+    cmd.value = cmd.action == CommandAction::open ? 1.0 : 0.0;
+  }
+  cmd.relative = has_delta;
+  if (!has_action && has_delta && cmd.value < 0) cmd.action = CommandAction::close;
+  return cmd;
+}
+
+}  // namespace detail
+
+inline Command Command::parse(std::string_view text) {
+  std::size_t first = 0;
+  while (first < text.size() && std::isspace(static_cast<unsigned char>(text[first]))) ++first;
+  if (first < text.size() && text[first] == '{')
+    return detail::parse_json_command(text.substr(first));
+
+  const std::vector<std::string> tk = detail::command_tokens(text);
+  if (tk.empty()) detail::command_error(text, "the command is empty");
+  Command cmd;
+  if (tk[0] == "open") {
+    cmd.action = CommandAction::open;
+  } else if (tk[0] == "close") {
+    cmd.action = CommandAction::close;
+  } else {
+    detail::command_error(text, "it must start with \"open\" or \"close\"");
+  }
+  std::size_t i = 1;
+  if (i < tk.size() && tk[i] == "the") ++i;
+  const bool had_the = i > 1;
+  if (!detail::parse_part(tk, i, cmd.part, text) && had_the)
+    detail::command_error(text, "\"the\" must be followed by a part (door, drawer, part K)");
+
+  bool by = false, to = false;
+  if (i < tk.size() && (tk[i] == "to" || tk[i] == "by")) {
+    by = tk[i] == "by";
+    to = !by;
+    ++i;
+  }
+  if (i < tk.size()) {
+    double pct;
+    if (!detail::parse_number(tk[i], pct))
+      detail::command_error(text, "unexpected word \"" + tk[i] + "\"");
+    if (i + 1 >= tk.size() || (tk[i + 1] != "%" && tk[i + 1] != "percent"))
+      detail::command_error(text, "the amount must be a percentage (\"" + tk[i] + "%\")");
+    if (!(pct >= 0.0 && pct <= 100.0))
+      detail::command_error(text, "the percentage must be within [0, 100]");
+    i += 2;
+    if (i != tk.size()) detail::command_error(text, "unexpected words after the percentage");
+    cmd.relative = by;
+    cmd.value = pct / 100.0;
+    if (by && cmd.action == CommandAction::close) cmd.value = -cmd.value;
+  } else {
+    if (to || by) detail::command_error(text, "\"to\"/\"by\" must be followed by a percentage");
+    cmd.value = cmd.action == CommandAction::open ? 1.0 : 0.0;
+  }
+  return cmd;
+}
+
+}  // namespace gmap

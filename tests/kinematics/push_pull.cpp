@@ -1,0 +1,111 @@
+// Tests of gmap/kinematics/push_pull.hpp: doors and drawers in known configurations, the
+// initial velocity against a finite difference of Joint::motion, and bad input.
+#include "gmap/kinematics/push_pull.hpp"
+
+#include <gtest/gtest.h>
+
+#include <limits>
+
+namespace {
+
+template <class T>
+class PushPullTest : public ::testing::Test {};
+using Scalars = ::testing::Types<float, double>;
+TYPED_TEST_SUITE(PushPullTest, Scalars);
+
+template <class S>
+using V3 = Eigen::Matrix<S, 3, 1>;
+
+// A door in the plane y = 0 hinged on the z axis at the origin; its handle at x = 0.5. The
+// gripper stands on the +y side, so the outward normal of the front face is +y.
+template <class S>
+gmap::Joint<S> door(S range_sign = S(1)) {
+  gmap::Joint<S> j;
+  j.type = gmap::JointType::revolute;
+  j.axis = V3<S>(S(0), S(0), range_sign);
+  j.range = gmap::constants<S>::half_pi();
+  j.state = S(0.2);
+  return j;
+}
+
+TYPED_TEST(PushPullTest, DoorOpeningTowardOrAwayFromTheGripper) {
+  using S = TypeParam;
+  const V3<S> p(S(0.5), S(0), S(0)), n(S(0), S(1), S(0));
+  // About +z, opening moves x → +y: toward the gripper, a pull; closing pushes.
+  EXPECT_EQ(gmap::push_or_pull(door<S>(), S(0.8), p, n), gmap::ContactMode::pull);
+  EXPECT_EQ(gmap::push_or_pull(door<S>(), S(0.0), p, n), gmap::ContactMode::push);
+  // About −z the door opens away from the gripper: a push.
+  EXPECT_EQ(gmap::push_or_pull(door<S>(S(-1)), S(0.8), p, n), gmap::ContactMode::push);
+  // Seen from the other side (normal −y) the classification flips.
+  EXPECT_EQ(gmap::push_or_pull(door<S>(), S(0.8), p, V3<S>(-n)), gmap::ContactMode::push);
+  // The normal's length does not matter.
+  EXPECT_EQ(gmap::push_or_pull(door<S>(), S(0.8), p, V3<S>(S(3) * n)), gmap::ContactMode::pull);
+}
+
+TYPED_TEST(PushPullTest, DrawerIsPullWhenSlidingOut) {
+  using S = TypeParam;
+  gmap::Joint<S> j;
+  j.type = gmap::JointType::prismatic;
+  j.axis = V3<S>(S(0), S(2), S(0));  // non-unit
+  j.range = S(0.4);
+  j.state = S(0.5);
+  const V3<S> p(S(0.1), S(0.3), S(0.2)), n(S(0), S(1), S(0));
+  EXPECT_EQ(gmap::push_or_pull(j, S(1), p, n), gmap::ContactMode::pull);
+  EXPECT_EQ(gmap::push_or_pull(j, S(0), p, n), gmap::ContactMode::push);
+}
+
+// contact_velocity equals the central difference of the joint motion applied to p (double).
+TEST(PushPull, ContactVelocityMatchesMotionDerivative) {
+  gmap::Jointd j;
+  j.type = gmap::JointType::revolute;
+  j.axis = Eigen::Vector3d(0.3, -0.5, 0.8).normalized();
+  j.origin = Eigen::Vector3d(0.2, 0.1, -0.3);
+  j.range = 1.7;
+  j.state = 0.4;
+  const Eigen::Vector3d p(0.9, -0.2, 0.5);
+  const double h = gmap::tol<double>::eps_13();
+  const Eigen::Vector3d fd =
+      (j.motion(j.state, j.state + h) * p - j.motion(j.state, j.state - h) * p) / (2 * h);
+  // contact_velocity is per unit displacement; d/ds has the extra factor L.
+  const Eigen::Vector3d v = gmap::contact_velocity(j, 0.9, p);
+  EXPECT_LE((v * j.range - fd).cwiseAbs().maxCoeff(), 1e-8);
+  const Eigen::Vector3d v_back = gmap::contact_velocity(j, 0.1, p);
+  EXPECT_LE((v_back + v).cwiseAbs().maxCoeff(), 1e-15);
+}
+
+TYPED_TEST(PushPullTest, BadInputThrows) {
+  using S = TypeParam;
+  const V3<S> p(S(0.5), S(0), S(0)), n(S(0), S(1), S(0));
+  const S nan = std::numeric_limits<S>::quiet_NaN();
+  auto msg = [](auto&& f) {
+    try {
+      f();
+    } catch (const gmap::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("no throw");
+  };
+  EXPECT_NE(msg([&] { gmap::push_or_pull(door<S>(), S(0.2), p, n); }).find("no motion"),
+            std::string::npos);
+  EXPECT_NE(msg([&] { gmap::push_or_pull(door<S>(), S(1.5), p, n); }).find("s_target"),
+            std::string::npos);
+  EXPECT_NE(msg([&] { gmap::push_or_pull(door<S>(), S(0.8), p, V3<S>::Zero()); }).find("normal"),
+            std::string::npos);
+  EXPECT_NE(
+      msg([&] { gmap::push_or_pull(door<S>(), S(0.8), p, V3<S>(nan, S(0), S(0))); }).find("normal"),
+      std::string::npos);
+  EXPECT_NE(msg([&] {
+              gmap::push_or_pull(door<S>(), S(0.8), V3<S>(S(0), S(0), S(0.3)), n);
+            }).find("axis"),
+            std::string::npos);
+  EXPECT_NE(msg([&] {
+              gmap::push_or_pull(door<S>(), S(0.8), V3<S>(nan, S(0), S(0)), n);
+            }).find("contact point"),
+            std::string::npos);
+  auto j = door<S>();
+  j.axis.setZero();
+  EXPECT_NE(msg([&] { gmap::push_or_pull(j, S(0.8), p, n); }).find("[gmap] push_or_pull: "),
+            std::string::npos);
+}
+
+}  // namespace
