@@ -1,0 +1,127 @@
+#include "gmap/scene/obj_loader.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+template <class T>
+class ObjLoaderTest : public ::testing::Test {};
+using Scalars = ::testing::Types<float, double>;
+TYPED_TEST_SUITE(ObjLoaderTest, Scalars);
+
+template <class F>
+std::string runtime_error_of(F&& f) {
+  try {
+    f();
+  } catch (const gmap::runtime_error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+static const char* kObj = R"(# a comment
+mtllib missing.mtl
+o thing
+v 0 0 0
+v 1 0 0
+v 1 1 0   # trailing comment
+v 0 1 0
+v +0.5 0.5 -1.0e-1
+vt 0 0
+vn 0 0 1
+usemtl none
+f 1/1/1 2/1/1 3/1/1 4/1/1
+g second
+f -1//1 1//1 2//1
+f 5 3 4
+)";
+
+TYPED_TEST(ObjLoaderTest, MinimalReaderParsesRecords) {
+  using S = TypeParam;
+  const auto m = gmap::scene::read_obj_minimal<S>(kObj, "mem.obj");
+  ASSERT_EQ(m.V.rows(), 5);
+  EXPECT_EQ(m.V.row(2), (Eigen::Matrix<S, 1, 3>(1, 1, 0)));
+  EXPECT_EQ(m.V.row(4), (Eigen::Matrix<S, 1, 3>(S(0.5), S(0.5), S(-0.1))));
+  ASSERT_EQ(m.F.rows(), 4);  // the quad fans into two triangles
+  EXPECT_EQ(m.F.row(0), Eigen::RowVector3i(0, 1, 2));
+  EXPECT_EQ(m.F.row(1), Eigen::RowVector3i(0, 2, 3));
+  EXPECT_EQ(m.F.row(2), Eigen::RowVector3i(4, 0, 1));  // -1 is the latest vertex
+  EXPECT_EQ(m.F.row(3), Eigen::RowVector3i(4, 2, 3));
+}
+
+TYPED_TEST(ObjLoaderTest, MinimalReaderRefusesMalformedRecords) {
+  using S = TypeParam;
+  const std::pair<const char*, const char*> cases[] = {
+      {"v 0 0 z\n", "mem.obj:1: vertex coordinate \"z\""},
+      {"v 0 0\n", "vertex coordinate \"\""},
+      {"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", "mem.obj:4: face index 4 refers to no vertex"},
+      {"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 0\n", "not a non-zero integer"},
+      {"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x/1\n", "not a non-zero integer"},
+      {"v 0 0 0\nv 1 0 0\nf 1 2\n", "a face has 2 vertices"},
+      {"v 0 0 0\nv 1 0 0\nv 0 1 0\nf -4 1 2\n", "face index -4"},
+      {"v inf 0 0\n", "not a finite number"},
+  };
+  for (const auto& [text, want] : cases) {
+    const std::string e =
+        runtime_error_of([&] { gmap::scene::read_obj_minimal<S>(text, "mem.obj"); });
+    EXPECT_NE(e.find(want), std::string::npos) << e << "\n  wants: " << want;
+    EXPECT_EQ(e.rfind("[gmap] scene::read_obj_minimal: mem.obj:", 0), 0u) << e;
+  }
+}
+
+TYPED_TEST(ObjLoaderTest, LoadObjFromFile) {
+  using S = TypeParam;
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / "gmap_test_obj_loader";
+  fs::create_directories(dir);
+  const fs::path p = dir / "quad.obj";
+  { std::ofstream(p) << kObj; }
+  const auto m = gmap::scene::load_obj<S>(p.string());
+  const auto ref = gmap::scene::read_obj_minimal<S>(kObj, "mem.obj");
+  ASSERT_EQ(m.V.rows(), ref.V.rows());
+  // tinyobjloader parses in float: allow float rounding on coordinates of order 1.
+  EXPECT_LT((m.V - ref.V).cwiseAbs().maxCoeff(), S(2) * gmap::tol<float>::eps());
+  ASSERT_EQ(m.F.rows(), 4);
+  // tinyobjloader may split the quad along either diagonal: compare the triangle areas' sum and
+  // the triangles that are triangles in the file exactly.
+  EXPECT_EQ(m.F.row(2), ref.F.row(2));
+  EXPECT_EQ(m.F.row(3), ref.F.row(3));
+  auto area = [&](const gmap::scene::TriangleMesh<S>& t, int f) {
+    const Eigen::Matrix<S, 3, 1> a = t.V.row(t.F(f, 0)), b = t.V.row(t.F(f, 1)),
+                                 c = t.V.row(t.F(f, 2));
+    return S(0.5) * (b - a).cross(c - a).norm();
+  };
+  EXPECT_NEAR(area(m, 0) + area(m, 1), S(1), 4 * gmap::tol<S>::eps());
+  const std::string e =
+      runtime_error_of([&] { gmap::scene::load_obj<S>((dir / "no.obj").string()); });
+  EXPECT_NE(e.find("no.obj: cannot open"), std::string::npos) << e;
+  fs::remove_all(dir);
+}
+
+// On the shared PartNet-Mobility meshes, tinyobjloader (when built with it) and the minimal
+// reader agree vertex for vertex and face for face.
+TYPED_TEST(ObjLoaderTest, AgreesWithMinimalReaderOnRealMeshes) {
+  using S = TypeParam;
+  namespace fs = std::filesystem;
+  const fs::path dir = GMAP_SOURCE_DIR "/../shared/data/partnet_mobility/101613/textured_objs";
+  if (!fs::exists(dir)) GTEST_SKIP() << "shared data not present";
+  if (!gmap::scene::obj_loader_uses_tinyobjloader())
+    std::cout << "[ note ] built without tinyobjloader: load_obj is the minimal reader\n";
+  int files = 0;
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    if (entry.path().extension() != ".obj") continue;
+    const std::string path = entry.path().string();
+    const auto m = gmap::scene::load_obj<S>(path);
+    const auto ref = gmap::scene::read_obj_minimal<S>(gmap::scene::read_text_file(path), path);
+    ASSERT_EQ(m.V.rows(), ref.V.rows()) << path;
+    ASSERT_EQ(m.F.rows(), ref.F.rows()) << path;
+    EXPECT_GT(m.F.rows(), 0) << path;
+    // tinyobjloader parses in float: allow float rounding on coordinates of order 1.
+    EXPECT_LT((m.V - ref.V).cwiseAbs().maxCoeff(), S(4) * gmap::tol<float>::eps()) << path;
+    EXPECT_EQ(m.F, ref.F) << path;
+    ++files;
+  }
+  EXPECT_GT(files, 0);
+}
