@@ -234,6 +234,7 @@ TEST(Safetensors, RoundTripEveryDtypeThroughAFile) {
   m["empty"] = random(DType::F32, {0});
   m["bn.num_batches_tracked"] = Tensor{DType::I64, {}, {123456789012.0}};
   m["i32"] = Tensor{DType::I32, {3}, {-2147483648.0, 0.0, 2147483647.0}};
+  m["i64"] = Tensor{DType::I64, {2}, {-9223372036854775808.0, -1.0}};
   m["u8"] = Tensor{DType::U8, {2}, {0.0, 255.0}};
   m["mask"] = Tensor{DType::BOOL, {3}, {1.0, 0.0, 1.0}};
   m["we\"ird \\ name \xc3\xa9\n"] = random(DType::F32, {1});
@@ -404,9 +405,8 @@ TEST(SafetensorsErrors, WriterRejectsInconsistentTensors) {
   EXPECT_NE(msg({{"a", Tensor{DType::U8, {1}, {256}}}}).find("U8"), std::string::npos);
   EXPECT_NE(msg({{"a", Tensor{DType::BOOL, {1}, {2}}}}).find("BOOL"), std::string::npos);
   EXPECT_NE(msg({{"a", Tensor{DType::I64, {1}, {NAN}}}}).find("I64"), std::string::npos);
+  EXPECT_NE(msg({{"a", Tensor{DType::I64, {1}, {1.9e19}}}}).find("I64"), std::string::npos);
   EXPECT_NE(msg({{"__metadata__", Tensor{DType::F32, {1}, {1}}}}).find("invalid tensor name"),
-            std::string::npos);
-  EXPECT_NE(msg({{"", Tensor{DType::F32, {1}, {1}}}}).find("invalid tensor name"),
             std::string::npos);
   EXPECT_NE(msg({{"\xff", Tensor{DType::F32, {1}, {1}}}}).find("invalid tensor name"),
             std::string::npos);
@@ -433,4 +433,16 @@ TEST(SafetensorsDtype, NamesAndSizes) {
   EXPECT_EQ(gmap::io::dtype_size(DType::BF16), 2u);
   EXPECT_EQ(gmap::io::dtype_size(DType::I64), 8u);
   EXPECT_EQ(gmap::io::dtype_size(DType::BOOL), 1u);
+}
+
+TEST(SafetensorsDtype, Int64ExtremesCanBeWrittenBack) {
+  Bytes data;
+  append<std::int64_t>(data, std::numeric_limits<std::int64_t>::max());
+  append<std::int64_t>(data, std::numeric_limits<std::int64_t>::min());
+  const Bytes file = make_file(R"({"n":{"dtype":"I64","shape":[2],"data_offsets":[0,16]}})", data);
+  const TensorMap m = parse(file);
+  EXPECT_EQ(m.at("n").values[0], 9223372036854775808.0);  // INT64_MAX rounds up to 2^63
+  const Bytes again = gmap::io::serialize_safetensors(m);
+  // The data buffer is the last 16 bytes: INT64_MAX (saturated) and INT64_MIN, exactly.
+  EXPECT_TRUE(std::equal(data.begin(), data.end(), again.end() - 16));
 }

@@ -23,3 +23,12 @@ if(GMAP_WITH_TORCH AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/optim_torch.cpp)
     message(STATUS "gmap: libtorch not found; AdamW/safetensors libtorch parity test skipped")
   endif()
 endif()
+
+# tools/torch_safetensors/export_state_dict: a python-free producer of libtorch-written
+# safetensors files (not part of `all`; build it with --target gmap_export_state_dict).
+if(GMAP_WITH_TORCH AND (Torch_FOUND OR TORCH_FOUND))
+  add_executable(gmap_export_state_dict EXCLUDE_FROM_ALL
+    ${PROJECT_SOURCE_DIR}/tools/torch_safetensors/export_state_dict.cpp)
+  target_include_directories(gmap_export_state_dict PRIVATE ${PROJECT_SOURCE_DIR}/tools)
+  target_link_libraries(gmap_export_state_dict PRIVATE ${TORCH_LIBRARIES})
+endif()

@@ -219,9 +219,14 @@ inline bool encode_element(std::uint8_t* p, DType dtype, double v) {
       return true;
     }
     case DType::I64:
-      if (!(v >= -9223372036854775808.0 && v < 9223372036854775808.0) || v != std::floor(v))
+      // 2^63 is accepted and saturates to INT64_MAX: it is what INT64_MAX becomes as a double,
+      // so a file read with read_safetensors can always be written back.
+      if (!(v >= -9223372036854775808.0 && v <= 9223372036854775808.0) || v != std::floor(v))
         return false;
-      store_le(p, std::uint64_t(std::int64_t(v)), 8);
+      store_le(p,
+               v == 9223372036854775808.0 ? std::uint64_t(std::numeric_limits<std::int64_t>::max())
+                                          : std::uint64_t(std::int64_t(v)),
+               8);
       return true;
     case DType::I32:
       if (!(v >= -2147483648.0 && v <= 2147483647.0) || v != std::floor(v)) return false;
@@ -398,7 +403,7 @@ inline TensorMap parse_safetensors(std::span<const std::uint8_t> bytes,
 /// tensor is written in its own `dtype` (floats rounded to nearest even; F16/BF16 overflow to
 /// ±inf as in PyTorch).
 /// @throws gmap::invalid_argument if a tensor's value count differs from prod(shape), a
-///   dimension is negative, a name is empty, "__metadata__" or not UTF-8, or a value does not
+///   dimension is negative, a name is "__metadata__" or not UTF-8, or a value does not
 ///   fit an integer dtype (fractional, out of range, not 0/1 for BOOL).
 inline std::vector<std::uint8_t> serialize_safetensors(
     const TensorMap& map, const Metadata& metadata = {},
@@ -422,8 +427,8 @@ inline std::vector<std::uint8_t> serialize_safetensors(
   }
   std::uint64_t offset = 0;
   for (const auto& [name, t] : map) {
-    if (name.empty() || name == "__metadata__" || !gmap::detail::json::valid_utf8(name))
-      bad("invalid tensor name '", name, "'; names must be non-empty UTF-8 and not __metadata__");
+    if (name == "__metadata__" || !gmap::detail::json::valid_utf8(name))
+      bad("invalid tensor name '", name, "'; names must be UTF-8 and not __metadata__");
     std::int64_t numel = 1;
     for (auto d : t.shape) {
       if (d < 0) bad("tensor '", name, "' has a negative dimension ", d);

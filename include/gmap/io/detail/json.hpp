@@ -25,6 +25,8 @@ class parse_error : public std::runtime_error {
   std::size_t offset;  ///< byte offset in the parsed text
 };
 
+struct Member;
+
 /// One JSON value. Objects keep their members in source order, duplicates included, so that
 /// callers can reject duplicate keys with a precise message.
 struct Value {
@@ -33,7 +35,7 @@ struct Value {
   bool boolean = false;
   std::string text;  ///< String: the decoded UTF-8 string; Number: the number's source text
   std::vector<Value> array;
-  std::vector<std::pair<std::string, Value>> object;
+  std::vector<Member> object;  ///< Object: key/value pairs in source order
 
   bool is_object() const { return kind == Kind::Object; }
   bool is_array() const { return kind == Kind::Array; }
@@ -51,12 +53,20 @@ struct Value {
   }
 
   /// The first member named `key`, or nullptr (objects only).
-  const Value* find(std::string_view key) const {
-    for (const auto& [k, v] : object)
-      if (k == key) return &v;
-    return nullptr;
-  }
+  inline const Value* find(std::string_view key) const;
 };
+
+/// One member of a JSON object.
+struct Member {
+  std::string key;
+  Value value;
+};
+
+inline const Value* Value::find(std::string_view key) const {
+  for (const auto& [k, v] : object)
+    if (k == key) return &v;
+  return nullptr;
+}
 
 namespace impl {
 
@@ -113,7 +123,7 @@ class Parser {
           if (peek() != ':') fail("expected ':'");
           ++i_;
           skip_ws();
-          v.object.emplace_back(std::move(key), value(depth + 1));
+          v.object.push_back(Member{std::move(key), value(depth + 1)});
           skip_ws();
           char c = peek();
           ++i_;
