@@ -197,6 +197,20 @@ TYPED_TEST(JointGroundTruthTest, FrameInvarianceAndTypes) {
   joint_ground_truth(o, q, I, gw);
   joint_ground_truth(o, q, T, gf);
   ASSERT_EQ(gw.size(), 3u);  // knob, door, drawer
+  {
+    // The overload on precomputed poses gives the same, and reuses `out`.
+    std::vector<JointGroundTruth<S>> again(7);
+    joint_ground_truth(o, forward_kinematics(o, q), q, T, again);
+    ASSERT_EQ(again.size(), 3u);
+    for (std::size_t k = 0; k < 3; ++k) {
+      EXPECT_EQ(again[k].name, gf[k].name);
+      EXPECT_TRUE(again[k].params.axis == gf[k].params.axis);
+      EXPECT_TRUE(again[k].params.origin == gf[k].params.origin);
+    }
+    const Eigen::Matrix<S, 2, 1> q_short = Eigen::Matrix<S, 2, 1>::Zero();
+    EXPECT_THROW(joint_ground_truth(o, forward_kinematics(o, q), q_short, T, again),
+                 gmap::invalid_argument);
+  }
   ASSERT_EQ(gf.size(), 3u);
   EXPECT_EQ(gw[0].name, "knob_joint");
   EXPECT_EQ(gw[0].link_name, "knob");

@@ -192,7 +192,42 @@ gmap::Joint<Scalar> joint_ground_truth(
   return g;
 }
 
-/// GMAP ground truth of every movable joint at state q, in frame F.
+/// GMAP ground truth of every movable joint, from link poses already computed by
+/// forward_kinematics at state q (no second FK pass; `out` keeps its capacity between calls).
+/// @param[in]  obj            the object
+/// @param[in]  T_world_link   #links poses from forward_kinematics(obj, q, ...)
+/// @param[in]  q              #joints positions that FK used
+/// @param[in]  T_frame_world  F from world
+/// @param[out] out            one entry per movable joint, in joint order
+/// @throws gmap::invalid_argument as the single-joint joint_ground_truth, or if q has the wrong
+///         size.
+template <class Scalar, class DerivedQ>
+void joint_ground_truth(
+    const ArticulatedObject<Scalar>& obj,
+    const std::vector<Eigen::Transform<Scalar, 3, Eigen::Isometry>>& T_world_link,
+    const Eigen::MatrixBase<DerivedQ>& q,
+    const Eigen::Transform<Scalar, 3, Eigen::Isometry>& T_frame_world,
+    std::vector<JointGroundTruth<Scalar>>& out) {
+  if (q.size() != static_cast<Eigen::Index>(obj.joints.size()))
+    gmap::detail::raise<invalid_argument>("scene::joint_ground_truth", "q has ", q.size(),
+                                          " entries for ", obj.joints.size(), " joints");
+  out.resize(obj.num_movable_joints());
+  std::size_t k = 0;
+  for (std::size_t j = 0; j < obj.joints.size(); ++j) {
+    const auto& J = obj.joints[j];
+    if (!is_movable(J.type)) continue;
+    JointGroundTruth<Scalar>& gt = out[k++];
+    gt.joint = static_cast<int>(j);
+    gt.link = J.child;
+    gt.name = J.name;
+    gt.link_name = obj.links[static_cast<std::size_t>(J.child)].name;
+    gt.semantic = obj.links[static_cast<std::size_t>(J.child)].semantic;
+    gt.params = joint_ground_truth(obj, T_world_link, static_cast<int>(j),
+                                   Scalar(q(static_cast<Eigen::Index>(j))), T_frame_world);
+  }
+}
+
+/// GMAP ground truth of every movable joint at state q, in frame F (runs forward_kinematics).
 /// @param[in]  obj            the object
 /// @param[in]  q              #joints positions (see forward_kinematics)
 /// @param[in]  T_frame_world  F from world (world = the object's base frame, links[0])
@@ -205,20 +240,7 @@ void joint_ground_truth(const ArticulatedObject<Scalar>& obj, const Eigen::Matri
                         std::vector<JointGroundTruth<Scalar>>& out) {
   std::vector<Eigen::Transform<Scalar, 3, Eigen::Isometry>> T_world_link;
   forward_kinematics(obj, q, T_world_link);
-  out.clear();
-  for (std::size_t j = 0; j < obj.joints.size(); ++j) {
-    const auto& J = obj.joints[j];
-    if (!is_movable(J.type)) continue;
-    JointGroundTruth<Scalar> gt;
-    gt.joint = static_cast<int>(j);
-    gt.link = J.child;
-    gt.name = J.name;
-    gt.link_name = obj.links[static_cast<std::size_t>(J.child)].name;
-    gt.semantic = obj.links[static_cast<std::size_t>(J.child)].semantic;
-    gt.params = joint_ground_truth(obj, T_world_link, static_cast<int>(j),
-                                   Scalar(q(static_cast<Eigen::Index>(j))), T_frame_world);
-    out.push_back(std::move(gt));
-  }
+  joint_ground_truth(obj, T_world_link, q, T_frame_world, out);
 }
 
 /// The joint state vector q that puts every movable joint at GMAP state s (one s for all), or
