@@ -1,0 +1,5 @@
+# Scene benchmarks: gmap-data generate throughput (8192-point clouds from 640×480 depth).
+if(TARGET gmap::embree)
+  gmap_add_benchmark(bench_scene_generate generate.cpp LIBS gmap::embree)
+  target_include_directories(bench_scene_generate PRIVATE ${PROJECT_SOURCE_DIR}/apps/gmap_data)
+endif()

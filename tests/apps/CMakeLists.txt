@@ -1,0 +1,9 @@
+# End-to-end tests of the command-line tools (tests/apps/<tool>.cpp). The tool targets are
+# defined later (apps/ is added after tests/), so their paths reach the tests as generator
+# expressions and the same conditions as apps/<tool>/CMakeLists.txt decide whether they exist.
+find_package(CLI11 QUIET CONFIG)
+if(TARGET gmap::embree AND CLI11_FOUND AND GMAP_BUILD_APPS)
+  gmap_add_test(test_apps_gmap_data gmap_data.cpp)
+  target_compile_definitions(test_apps_gmap_data PRIVATE GMAP_DATA_EXE="$<TARGET_FILE:gmap-data>")
+  add_dependencies(test_apps_gmap_data gmap-data)
+endif()
