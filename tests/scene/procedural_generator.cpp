@@ -97,10 +97,11 @@ TYPED_TEST(GeneratorTest, EveryCategoryBuildsValidLabelledObjects) {
           EXPECT_TRUE(m.V.allFinite());
         }
     }
-    // Part counts and layouts vary within a category (storage, tables) — at least not constant
-    // everywhere: checked over all categories below.
-    if (c == Category::storage_furniture || c == Category::table || c == Category::refrigerator)
+    // Part counts vary within the categories whose layouts are randomized.
+    if (c == Category::storage_furniture || c == Category::table || c == Category::refrigerator ||
+        c == Category::oven) {
       EXPECT_GT(link_counts.size(), 1u) << gmap::scene::category_slug(c);
+    }
   }
 }
 
