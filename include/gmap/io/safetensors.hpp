@@ -154,13 +154,13 @@ inline std::uint16_t double_to_bfloat16(double x) {
   return std::uint16_t(encode_small_float(x, 8, 7));
 }
 
-inline std::uint64_t load_le(const std::uint8_t* p, int bytes) {
+inline std::uint64_t st_load_le(const std::uint8_t* p, int bytes) {
   std::uint64_t v = 0;
   for (int k = bytes - 1; k >= 0; --k) v = (v << 8) | p[k];
   return v;
 }
 
-inline void store_le(std::uint8_t* p, std::uint64_t v, int bytes) {
+inline void st_store_le(std::uint8_t* p, std::uint64_t v, int bytes) {
   for (int k = 0; k < bytes; ++k) p[k] = std::uint8_t(v >> (8 * k));
 }
 
@@ -168,25 +168,25 @@ inline void store_le(std::uint8_t* p, std::uint64_t v, int bytes) {
 inline double decode_element(const std::uint8_t* p, DType dtype) {
   switch (dtype) {
     case DType::F16:
-      return half_to_double(std::uint16_t(load_le(p, 2)));
+      return half_to_double(std::uint16_t(st_load_le(p, 2)));
     case DType::BF16:
-      return bfloat16_to_double(std::uint16_t(load_le(p, 2)));
+      return bfloat16_to_double(std::uint16_t(st_load_le(p, 2)));
     case DType::F32: {
-      const auto bits = std::uint32_t(load_le(p, 4));
+      const auto bits = std::uint32_t(st_load_le(p, 4));
       float f;
       std::memcpy(&f, &bits, 4);
       return double(f);
     }
     case DType::F64: {
-      const std::uint64_t bits = load_le(p, 8);
+      const std::uint64_t bits = st_load_le(p, 8);
       double d;
       std::memcpy(&d, &bits, 8);
       return d;
     }
     case DType::I64:
-      return double(std::int64_t(load_le(p, 8)));
+      return double(std::int64_t(st_load_le(p, 8)));
     case DType::I32:
-      return double(std::int32_t(std::uint32_t(load_le(p, 4))));
+      return double(std::int32_t(std::uint32_t(st_load_le(p, 4))));
     case DType::U8:
       return double(p[0]);
     case DType::BOOL:
@@ -200,22 +200,22 @@ inline double decode_element(const std::uint8_t* p, DType dtype) {
 inline bool encode_element(std::uint8_t* p, DType dtype, double v) {
   switch (dtype) {
     case DType::F16:
-      store_le(p, double_to_half(v), 2);
+      st_store_le(p, double_to_half(v), 2);
       return true;
     case DType::BF16:
-      store_le(p, double_to_bfloat16(v), 2);
+      st_store_le(p, double_to_bfloat16(v), 2);
       return true;
     case DType::F32: {
       const float f = float(v);
       std::uint32_t bits;
       std::memcpy(&bits, &f, 4);
-      store_le(p, bits, 4);
+      st_store_le(p, bits, 4);
       return true;
     }
     case DType::F64: {
       std::uint64_t bits;
       std::memcpy(&bits, &v, 8);
-      store_le(p, bits, 8);
+      st_store_le(p, bits, 8);
       return true;
     }
     case DType::I64:
@@ -223,14 +223,15 @@ inline bool encode_element(std::uint8_t* p, DType dtype, double v) {
       // so a file read with read_safetensors can always be written back.
       if (!(v >= -9223372036854775808.0 && v <= 9223372036854775808.0) || v != std::floor(v))
         return false;
-      store_le(p,
-               v == 9223372036854775808.0 ? std::uint64_t(std::numeric_limits<std::int64_t>::max())
-                                          : std::uint64_t(std::int64_t(v)),
-               8);
+      st_store_le(p,
+                  v == 9223372036854775808.0
+                      ? std::uint64_t(std::numeric_limits<std::int64_t>::max())
+                      : std::uint64_t(std::int64_t(v)),
+                  8);
       return true;
     case DType::I32:
       if (!(v >= -2147483648.0 && v <= 2147483647.0) || v != std::floor(v)) return false;
-      store_le(p, std::uint32_t(std::int32_t(v)), 4);
+      st_store_le(p, std::uint32_t(std::int32_t(v)), 4);
       return true;
     case DType::U8:
       if (!(v >= 0.0 && v <= 255.0) || v != std::floor(v)) return false;
@@ -264,7 +265,7 @@ inline TensorMap parse_safetensors(std::span<const std::uint8_t> bytes, const st
   if (bytes.size() < 8)
     fail("truncated file: ", bytes.size(),
          " bytes, but a safetensors file starts with an 8-byte header length");
-  const std::uint64_t n = load_le(bytes.data(), 8);
+  const std::uint64_t n = st_load_le(bytes.data(), 8);
   if (n > bytes.size() - 8)
     fail("truncated file: the header length is ", n, " bytes but only ", bytes.size() - 8,
          " bytes follow the length field");
@@ -452,7 +453,7 @@ inline std::vector<std::uint8_t> serialize_safetensors(
   header += "}";
   while (header.size() % 8 != 0) header += ' ';  // keeps the data buffer 8-byte aligned
   std::vector<std::uint8_t> out(8 + header.size() + std::size_t(offset));
-  detail::store_le(out.data(), header.size(), 8);
+  detail::st_store_le(out.data(), header.size(), 8);
   std::memcpy(out.data() + 8, header.data(), header.size());
   std::uint8_t* p = out.data() + 8 + header.size();
   for (const auto& [name, t] : map) {
@@ -471,8 +472,8 @@ namespace detail {
 
 /// Writes `bytes` to `path` through a temporary file in the same folder renamed on success, so
 /// that readers never see a half-written file and a failed write leaves the old file intact.
-inline void write_file_atomically(const std::filesystem::path& path,
-                                  std::span<const std::uint8_t> bytes, const char* function) {
+inline void st_write_file_atomically(const std::filesystem::path& path,
+                                     std::span<const std::uint8_t> bytes, const char* function) {
   static std::atomic<std::uint64_t> counter{0};
   const auto stamp = std::uint64_t(std::chrono::steady_clock::now().time_since_epoch().count());
   std::filesystem::path tmp = path;
@@ -503,8 +504,8 @@ inline void write_file_atomically(const std::filesystem::path& path,
 }
 
 /// Reads a whole file; throws runtime_error "[gmap] <function>: <path>: cannot open ...".
-inline std::vector<std::uint8_t> read_file(const std::filesystem::path& path,
-                                           const char* function) {
+inline std::vector<std::uint8_t> st_read_file(const std::filesystem::path& path,
+                                              const char* function) {
   std::ifstream in(path, std::ios::binary);
   if (!in)
     gmap::detail::raise<runtime_error>(function, path.string(),
@@ -532,7 +533,7 @@ inline std::vector<std::uint8_t> read_file(const std::filesystem::path& path,
 /// @throws gmap::runtime_error "[gmap] read_safetensors: <path>: <problem>" if the file cannot
 ///   be read or is malformed (see parse_safetensors for the list of problems).
 inline TensorMap read_safetensors(const std::filesystem::path& path, Metadata* metadata = nullptr) {
-  const std::vector<std::uint8_t> bytes = detail::read_file(path, "read_safetensors");
+  const std::vector<std::uint8_t> bytes = detail::st_read_file(path, "read_safetensors");
   return detail::parse_safetensors(bytes, path.string(), "read_safetensors", metadata);
 }
 
@@ -547,7 +548,7 @@ inline TensorMap read_safetensors(const std::filesystem::path& path, Metadata* m
 inline void write_safetensors(const std::filesystem::path& path, const TensorMap& map,
                               const Metadata& metadata = {}) {
   const std::vector<std::uint8_t> bytes = serialize_safetensors(map, metadata, "write_safetensors");
-  detail::write_file_atomically(path, bytes, "write_safetensors");
+  detail::st_write_file_atomically(path, bytes, "write_safetensors");
 }
 
 }  // namespace gmap::io
