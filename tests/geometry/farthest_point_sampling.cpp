@@ -39,20 +39,27 @@ TYPED_TEST(Fps, MatchesClassicLoop) {
   }
 }
 
-TYPED_TEST(Fps, ThreadsGiveTheSameResult) {
+TYPED_TEST(Fps, PruningNeverChangesTheResult) {
   using Scalar = TypeParam;
+  // Large clouds of several shapes (surface, volume, a flat sheet with a far cluster), long
+  // sample runs so the pruning is active, and the plain loop as the cross-check.
   auto P = oracle::box_surface<Scalar>(20000, 3);
-  auto ref = gmap::farthest_point_sampling(P, 300, 5, gmap::FpsOptions{1});
-  EXPECT_EQ(as_vec<Scalar>(ref), oracle::fps(P, 300, 5));
-  for (unsigned t : {2u, 3u, 4u}) {
-    gmap::ThreadPool::global();  // threads are capped by the pool
-    auto I = gmap::farthest_point_sampling(P, 300, 5, gmap::FpsOptions{t});
-    EXPECT_TRUE(I == ref) << t << " threads";
-  }
-  // Large enough for the automatic parallel path.
-  auto P2 = oracle::random_cloud<Scalar>(40000, 4);
-  auto I2 = gmap::farthest_point_sampling(P2, 40, 39999);
-  EXPECT_EQ(as_vec<Scalar>(I2), oracle::fps(P2, 40, 39999));
+  auto plain = gmap::farthest_point_sampling(P, 600, 5, gmap::FpsOptions{false});
+  EXPECT_EQ(as_vec<Scalar>(plain), oracle::fps(P, 600, 5));
+  auto pruned = gmap::farthest_point_sampling(P, 600, 5, gmap::FpsOptions{true});
+  EXPECT_TRUE(pruned == plain);
+  auto V = oracle::random_cloud<Scalar>(9000, 4);
+  EXPECT_EQ(as_vec<Scalar>(gmap::farthest_point_sampling(V, 2000, 8999)),
+            oracle::fps(V, 2000, 8999));
+  auto F = oracle::random_cloud<Scalar>(5000, 5);
+  F.col(2).setZero();
+  F.topRows(100) =
+      oracle::random_cloud<Scalar>(100, 6, 1e-3).rowwise() + Eigen::Matrix<Scalar, 1, 3>(50, 0, 0);
+  EXPECT_EQ(as_vec<Scalar>(gmap::farthest_point_sampling(F, 1500, 0)), oracle::fps(F, 1500, 0));
+  // A lattice: a great many exact ties, resolved by the lowest index across blocks.
+  gmap::RowMatrix<Scalar> L(1000, 3);
+  for (int i = 0; i < 1000; ++i) L.row(i) << Scalar(i % 10), Scalar((i / 10) % 10), Scalar(i / 100);
+  EXPECT_EQ(as_vec<Scalar>(gmap::farthest_point_sampling(L, 1000, 555)), oracle::fps(L, 1000, 555));
 }
 
 TYPED_TEST(Fps, RigidMotionAndPermutationInvariance) {

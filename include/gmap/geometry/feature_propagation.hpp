@@ -83,11 +83,21 @@ void feature_propagation(const Eigen::MatrixBase<DerivedQ>& Q, const Eigen::Matr
           Scalar wsum = Scalar(0);
           for (Eigen::Index k = 0; k < K; ++k)
             wsum += Scalar(1) / (ws.squared_distances(q, k) + eps);
+          using Out = typename DerivedOut::Scalar;
+          if (K == 3) {  // PointNet++'s case: one fused pass over the output row
+            const Scalar w0 = Scalar(1) / (ws.squared_distances(q, 0) + eps) / wsum;
+            const Scalar w1 = Scalar(1) / (ws.squared_distances(q, 1) + eps) / wsum;
+            const Scalar w2 = Scalar(1) / (ws.squared_distances(q, 2) + eps) / wsum;
+            F.row(q) = (w0 * Fs.row(ws.indices(q, 0)) + w1 * Fs.row(ws.indices(q, 1)) +
+                        w2 * Fs.row(ws.indices(q, 2)))
+                           .template cast<Out>();
+            continue;
+          }
           const Scalar w0 = Scalar(1) / (ws.squared_distances(q, 0) + eps) / wsum;
-          F.row(q) = (w0 * Fs.row(ws.indices(q, 0))).template cast<typename DerivedOut::Scalar>();
+          F.row(q) = (w0 * Fs.row(ws.indices(q, 0))).template cast<Out>();
           for (Eigen::Index k = 1; k < K; ++k) {
             const Scalar w = Scalar(1) / (ws.squared_distances(q, k) + eps) / wsum;
-            F.row(q) += (w * Fs.row(ws.indices(q, k))).template cast<typename DerivedOut::Scalar>();
+            F.row(q) += (w * Fs.row(ws.indices(q, k))).template cast<Out>();
           }
         }
       },

@@ -39,51 +39,58 @@ struct KnnResult {
   RowMatrix<Scalar> squared_distances;  ///< #Q by K squared distances, ascending
 };
 
+namespace detail {
+/// A candidate neighbour; ordered by distance, then index (the contract's tie rule).
+template <class Scalar>
+struct KnnPair {
+  Scalar d;
+  Eigen::Index i;
+  bool operator<(const KnnPair& o) const { return d < o.d || (d == o.d && i < o.i); }
+};
+
+}  // namespace detail
+
 /// Reusable scratch memory of knn (structure-of-arrays copy of P, the grid, per-thread
 /// selection buffers). Grows to the largest problem seen, then steady-state calls allocate
 /// nothing. Not shareable between concurrent calls.
 template <class Scalar>
 struct KnnWorkspace {
-  std::vector<Scalar> x, y, z;           ///< P's coordinates (grid: sorted by cell)
-  std::vector<Eigen::Index> ids;         ///< grid: original index of each sorted point
-  std::vector<Eigen::Index> cell_start;  ///< grid: first sorted point of each cell, #cells + 1
-  std::vector<Eigen::Index> cell_of;     ///< grid: cell of each input point (build scratch)
-  std::vector<Scalar> buffer;            ///< per-thread block of distances
-  std::vector<Scalar> best_d;            ///< per-thread K best distances
-  std::vector<Eigen::Index> best_i;      ///< per-thread K best indices
-  Scalar lo[3] = {0, 0, 0};              ///< grid origin
-  Scalar h = 1, inv_h = 1;               ///< grid cell size and its inverse
-  Eigen::Index dims[3] = {1, 1, 1};      ///< grid cells per axis
+  std::vector<Scalar> x, y, z;                ///< P's coordinates (grid: sorted by cell)
+  std::vector<Eigen::Index> ids;              ///< grid: original index of each sorted point
+  std::vector<Eigen::Index> cell_start;       ///< grid: first sorted point of each cell, #cells + 1
+  std::vector<Eigen::Index> cell_of;          ///< grid: cell of each input point (build scratch)
+  std::vector<Scalar> buffer;                 ///< per-thread block of distances
+  std::vector<detail::KnnPair<Scalar>> best;  ///< per-thread K best candidates
+  Scalar lo[3] = {0, 0, 0};                   ///< grid origin
+  Scalar h = 1, inv_h = 1;                    ///< grid cell size and its inverse
+  Eigen::Index dims[3] = {1, 1, 1};           ///< grid cells per axis
 };
 
 namespace detail {
 
 inline constexpr Eigen::Index knn_block = 128;
 
-/// The K best (distance, index) pairs so far, sorted by distance then index.
+/// The K best (distance, index) pairs so far, kept as a max-heap on (distance, index) so an
+/// offer costs O(log K); `finish` sorts them ascending.
 template <class Scalar>
 struct KnnBest {
-  Scalar* d;
-  Eigen::Index* i;
+  KnnPair<Scalar>* heap;
   Eigen::Index k, count = 0;
-  Scalar worst() const { return count < k ? std::numeric_limits<Scalar>::infinity() : d[k - 1]; }
-  /// Offers a candidate; keeps the order (distance, then index) so ties go to lower indices.
+  Scalar worst() const { return count < k ? std::numeric_limits<Scalar>::infinity() : heap[0].d; }
+  /// Offers a candidate; an equal distance displaces the current worst only with a lower index.
   void offer(Scalar dist, Eigen::Index idx) {
-    Eigen::Index pos;
+    const KnnPair<Scalar> c{dist, idx};
     if (count < k) {
-      pos = count++;
-    } else {
-      if (dist > d[k - 1] || (dist == d[k - 1] && idx > i[k - 1])) return;
-      pos = k - 1;
+      heap[count++] = c;
+      std::push_heap(heap, heap + count);
+    } else if (c < heap[0]) {
+      std::pop_heap(heap, heap + k);
+      heap[k - 1] = c;
+      std::push_heap(heap, heap + k);
     }
-    while (pos > 0 && (d[pos - 1] > dist || (d[pos - 1] == dist && i[pos - 1] > idx))) {
-      d[pos] = d[pos - 1];
-      i[pos] = i[pos - 1];
-      --pos;
-    }
-    d[pos] = dist;
-    i[pos] = idx;
   }
+  /// Sorts the kept pairs ascending (the heap is consumed).
+  void finish() { std::sort_heap(heap, heap + count); }
 };
 
 template <class DerivedP, class DerivedQ>
@@ -99,8 +106,7 @@ void knn_check(const char* fn, const Eigen::MatrixBase<DerivedP>& P,
 template <class Scalar>
 void knn_prepare_buffers(KnnWorkspace<Scalar>& ws, unsigned threads, Eigen::Index K) {
   grow(ws.buffer, std::size_t(threads) * std::size_t(knn_block));
-  grow(ws.best_d, std::size_t(threads) * std::size_t(K));
-  grow(ws.best_i, std::size_t(threads) * std::size_t(K));
+  grow(ws.best, std::size_t(threads) * std::size_t(K));
 }
 
 template <class Scalar>
@@ -223,11 +229,20 @@ void knn_grid_build(KnnWorkspace<Scalar>& ws, const auto& P, Eigen::Index occupa
 
 template <class Scalar>
 void knn_grid_scan(const KnnWorkspace<Scalar>& ws, Eigen::Index begin, Eigen::Index end, Scalar qx,
-                   Scalar qy, Scalar qz, KnnBest<Scalar>& best) {
-  for (Eigen::Index s = begin; s < end; ++s) {
-    const Scalar dx = ws.x[s] - qx, dy = ws.y[s] - qy, dz = ws.z[s] - qz;
-    const Scalar d = dx * dx + dy * dy + dz * dz;
-    if (d <= best.worst()) best.offer(d, ws.ids[s]);
+                   Scalar qy, Scalar qz, Scalar* buf, KnnBest<Scalar>& best) {
+  using Map = Eigen::Map<Eigen::Array<Scalar, Eigen::Dynamic, 1>>;
+  using CMap = Eigen::Map<const Eigen::Array<Scalar, Eigen::Dynamic, 1>>;
+  for (Eigen::Index s = begin; s < end; s += knn_block) {
+    const Eigen::Index len = std::min(knn_block, end - s);
+    Map d(buf, len);
+    CMap x(ws.x.data() + s, len), y(ws.y.data() + s, len), z(ws.z.data() + s, len);
+    d = (x - qx).square() + (y - qy).square() + (z - qz).square();
+    Scalar worst = best.worst();
+    for (Eigen::Index j = 0; j < len; ++j)
+      if (buf[j] <= worst) {
+        best.offer(buf[j], ws.ids[std::size_t(s + j)]);
+        worst = best.worst();
+      }
   }
 }
 
@@ -235,7 +250,8 @@ void knn_grid_scan(const KnnWorkspace<Scalar>& ws, Eigen::Index begin, Eigen::In
 /// every unscanned point is at least `bound` away (distance from q to the faces of the scanned
 /// block, open faces at the grid border excluded); stop when the K-th distance is below it.
 template <class Scalar>
-void knn_grid_query(const KnnWorkspace<Scalar>& ws, Scalar q[3], KnnBest<Scalar>& best) {
+void knn_grid_query(const KnnWorkspace<Scalar>& ws, Scalar q[3], Scalar* buf,
+                    KnnBest<Scalar>& best) {
   const Eigen::Index* dims = ws.dims;
   Eigen::Index qc[3];
   for (int a = 0; a < 3; ++a) {
@@ -254,20 +270,35 @@ void knn_grid_query(const KnnWorkspace<Scalar>& ws, Scalar q[3], KnnBest<Scalar>
                        y1 = std::min<Eigen::Index>(dims[1] - 1, qc[1] + r);
     const Eigen::Index x0 = std::max<Eigen::Index>(0, qc[0] - r),
                        x1 = std::min<Eigen::Index>(dims[0] - 1, qc[0] + r);
+    // Lower bound on the distance from q to cells [c0, c1] along axis a (shrunk by the slack,
+    // since cell assignment rounds): rows or cells farther than the K-th distance are skipped.
+    auto gap = [&](int a, Eigen::Index c0, Eigen::Index c1) {
+      const Scalar g = std::max({Scalar(0), ws.lo[a] + Scalar(c0) * ws.h - q[a],
+                                 q[a] - (ws.lo[a] + Scalar(c1 + 1) * ws.h)});
+      const Scalar gs = std::max(Scalar(0), g - slack);
+      return gs * gs;
+    };
+    const Scalar gx_run = gap(0, x0, x1);
     for (Eigen::Index cz = z0; cz <= z1; ++cz) {
       const bool zface = cz == qc[2] - r || cz == qc[2] + r;
+      const Scalar gz = gap(2, cz, cz);
       for (Eigen::Index cy = y0; cy <= y1; ++cy) {
+        const Scalar gyz = gz + gap(1, cy, cy);
+        const bool full = best.count == best.k;
+        if (full && gyz + gx_run > best.worst()) continue;
         const Eigen::Index row = (cz * dims[1] + cy) * dims[0];
         if (zface || cy == qc[1] - r || cy == qc[1] + r) {
           knn_grid_scan(ws, ws.cell_start[row + x0], ws.cell_start[row + x1 + 1], q[0], q[1], q[2],
-                        best);
+                        buf, best);
         } else {
-          if (qc[0] - r >= 0)
-            knn_grid_scan(ws, ws.cell_start[row + qc[0] - r], ws.cell_start[row + qc[0] - r + 1],
-                          q[0], q[1], q[2], best);
-          if (r > 0 && qc[0] + r < dims[0])
-            knn_grid_scan(ws, ws.cell_start[row + qc[0] + r], ws.cell_start[row + qc[0] + r + 1],
-                          q[0], q[1], q[2], best);
+          const Eigen::Index xa = qc[0] - r, xb = qc[0] + r;
+          if (xa >= 0 && !(best.count == best.k && gyz + gap(0, xa, xa) > best.worst()))
+            knn_grid_scan(ws, ws.cell_start[row + xa], ws.cell_start[row + xa + 1], q[0], q[1],
+                          q[2], buf, best);
+          if (r > 0 && xb < dims[0] &&
+              !(best.count == best.k && gyz + gap(0, xb, xb) > best.worst()))
+            knn_grid_scan(ws, ws.cell_start[row + xb], ws.cell_start[row + xb + 1], q[0], q[1],
+                          q[2], buf, best);
         }
       }
     }
@@ -330,8 +361,7 @@ void knn(const Eigen::MatrixBase<DerivedP>& P, const Eigen::MatrixBase<DerivedQ>
   ThreadPool::global().run(
       std::ptrdiff_t(nq),
       [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned chunk) {
-        detail::KnnBest<Scalar> best{ws.best_d.data() + std::size_t(chunk) * std::size_t(K),
-                                     ws.best_i.data() + std::size_t(chunk) * std::size_t(K), K};
+        detail::KnnBest<Scalar> best{ws.best.data() + std::size_t(chunk) * std::size_t(K), K};
         Scalar* buf = ws.buffer.data() + std::size_t(chunk) * std::size_t(detail::knn_block);
         for (std::ptrdiff_t qi = b; qi < e; ++qi) {
           best.count = 0;
@@ -339,10 +369,11 @@ void knn(const Eigen::MatrixBase<DerivedP>& P, const Eigen::MatrixBase<DerivedQ>
           if (brute)
             detail::knn_brute_query(ws, n, q[0], q[1], q[2], buf, best);
           else
-            detail::knn_grid_query(ws, q, best);
+            detail::knn_grid_query(ws, q, buf, best);
+          best.finish();
           for (Eigen::Index k = 0; k < K; ++k) {
-            indices(qi, k) = typename DerivedI::Scalar(best.i[k]);
-            squared_distances(qi, k) = typename DerivedD::Scalar(best.d[k]);
+            indices(qi, k) = typename DerivedI::Scalar(best.heap[k].i);
+            squared_distances(qi, k) = typename DerivedD::Scalar(best.heap[k].d);
           }
         }
       },
