@@ -54,6 +54,7 @@ Vec3<typename Derived::Scalar> vee(const Eigen::MatrixBase<Derived>& W) {
 template <class Derived>
 Mat3<typename Derived::Scalar> exp(const Eigen::MatrixBase<Derived>& w) {
   using Scalar = typename Derived::Scalar;
+  using std::cos;
   using std::sin;
   using std::sqrt;
   const Scalar theta_sq = w.squaredNorm();
@@ -64,11 +65,19 @@ Mat3<typename Derived::Scalar> exp(const Eigen::MatrixBase<Derived>& w) {
   } else {
     const Scalar theta = sqrt(theta_sq);
     A = sin(theta) / theta;
-    const Scalar sh = sin(theta * Scalar(0.5));
-    B = Scalar(2) * sh * sh / theta_sq;  // (1 − cos θ)/θ² without cancellation
+    // B multiplies [ω]×² (size θ²), so the cancellation in 1 − cos θ costs only ~ε absolute.
+    B = (Scalar(1) - cos(theta)) / theta_sq;
   }
-  const Mat3<Scalar> W = hat(w);
-  return Mat3<Scalar>::Identity() + A * W + B * (W * W);
+  // [ω]×² = ωωᵀ − θ²I, so R = (1 − Bθ²)·I + A·[ω]× + B·ωωᵀ: no 3×3 product needed.
+  const Scalar d = Scalar(1) - B * theta_sq;
+  const Scalar x = w(0), y = w(1), z = w(2);
+  const Scalar Ax = A * x, Ay = A * y, Az = A * z;
+  const Scalar Bxy = B * x * y, Bxz = B * x * z, Byz = B * y * z;
+  Mat3<Scalar> R;
+  R << d + B * x * x, Bxy - Az, Bxz + Ay,  //
+      Bxy + Az, d + B * y * y, Byz - Ax,   //
+      Bxz - Ay, Byz + Ax, d + B * z * z;
+  return R;
 }
 
 /// SO(3) logarithm: the rotation vector ω with exp(ω) = R and θ = |ω| ∈ [0, π].
@@ -140,8 +149,11 @@ Mat3<typename Derived::Scalar> left_jacobian(const Eigen::MatrixBase<Derived>& w
     B = Scalar(2) * sh * sh / theta_sq;
     C = (theta - sin(theta)) / (theta_sq * theta);
   }
-  const Mat3<Scalar> W = hat(w);
-  return Mat3<Scalar>::Identity() + B * W + C * (W * W);
+  // [ω]×² = ωωᵀ − θ²I: J_l = (1 − Cθ²)·I + B·[ω]× + C·ωωᵀ.
+  Mat3<Scalar> J = (C * w) * w.transpose();
+  J += B * hat(w);
+  J.diagonal().array() += Scalar(1) - C * theta_sq;
+  return J;
 }
 
 /// Inverse of the left Jacobian, J_l⁻¹(ω) = I − ½[ω]× + D·[ω]×² with

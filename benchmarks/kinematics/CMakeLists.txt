@@ -1,0 +1,1 @@
+gmap_add_benchmark(bench_kinematics kinematics.cpp)
