@@ -72,6 +72,9 @@ Fixture make(Category c, std::uint64_t seed, double s) {
 }
 
 const PinholeCamera<double> kCam = PinholeCamera<double>{}.scaled(0.5);
+const double kFloatEps = double(gmap::tol<float>::eps());
+// Ground truth and back-projection are double computations of a few operations.
+const double kDoubleTol = gmap::tol<double>::eps_34();
 
 }  // namespace
 
@@ -94,15 +97,15 @@ TEST(PointCloudSample, EveryPointLiesOnItsLinkAndLabelsFollowTheTree) {
       EXPECT_EQ(s.seg_label[std::size_t(i)], labels[std::size_t(l)]);
       EXPECT_EQ(s.movable_label[std::size_t(i)], labels[std::size_t(l)] > 0 ? 1 : 0);
       movable += s.movable_label[std::size_t(i)];
-      // Float ray casting: a few µm at ~1–3 m.
+      // Embree works in float: the hit is exact to a few hundred float ulps of the distance.
       const double d =
           distance_to_link(f.obj, l, f.T_cam * T[std::size_t(l)], s.points.row(i).transpose());
-      EXPECT_LT(d, 2e-5 * (1 + s.points(i, 2))) << "point " << i << " link " << l;
+      EXPECT_LT(d, 256 * kFloatEps * (1 + s.points(i, 2))) << "point " << i << " link " << l;
     }
     EXPECT_GT(movable, 0);
     // One ground truth per movable joint, states as posed.
     ASSERT_EQ(s.parts.size(), f.obj.num_movable_joints());
-    for (const auto& g : s.parts) EXPECT_NEAR(double(g.params.state), 0.4, 1e-12);
+    for (const auto& g : s.parts) EXPECT_NEAR(double(g.params.state), 0.4, kDoubleTol);
   }
 }
 
@@ -128,18 +131,20 @@ TEST(PointCloudSample, GroundTruthMotionCarriesThePartToItsNextState) {
         if (s0.seg_label[std::size_t(i)] != int(k) + 1 || (n++ % 8) != 0) continue;
         const Eigen::Vector3d p1 = M * Eigen::Vector3d(s0.points.row(i).transpose());
         const int l = s0.link[std::size_t(i)];
-        EXPECT_LT(distance_to_link(f.obj, l, f.T_cam * T1[std::size_t(l)], p1), 5e-5) << g.name;
+        EXPECT_LT(distance_to_link(f.obj, l, f.T_cam * T1[std::size_t(l)], p1),
+                  256 * kFloatEps * (1 + p1.z()))
+            << g.name;
       }
       // Re-rendering at the new state reports that state.
       PointCloudSample<double> s1;
       render_point_cloud(rc, f.obj, q1, f.T_cam, kCam, DepthNoise<double>::none(), 256, 1, im, s1);
-      EXPECT_NEAR(double(s1.parts[k].params.state), double(g.params.state) + ds, 1e-9);
+      EXPECT_NEAR(double(s1.parts[k].params.state), double(g.params.state) + ds, kDoubleTol);
       // Ground truth is in the camera frame: the axis point maps back to the joint origin.
       const auto& J = f.obj.joints[std::size_t(g.joint)];
       if (J.type == ArticulationType::revolute) {
         const Eigen::Vector3d u_obj = f.T_cam.inverse() * g.params.origin;
-        EXPECT_LT((u_obj - J.T_parent_joint.translation()).norm(), 1e-9);
-        EXPECT_LT((f.T_cam.linear().transpose() * g.params.axis - J.axis).norm(), 1e-9);
+        EXPECT_LT((u_obj - J.T_parent_joint.translation()).norm(), kDoubleTol);
+        EXPECT_LT((f.T_cam.linear().transpose() * g.params.axis - J.axis).norm(), kDoubleTol);
       }
     }
   }
@@ -180,7 +185,7 @@ TEST(PointCloudSample, FewValidPixelsAreSampledWithReplacement) {
   for (std::size_t i = 0; i < s.pixel.size(); ++i) {
     const int p = s.pixel[i];
     ASSERT_GT(im.depth[std::size_t(p)], 0.f);
-    EXPECT_NEAR(s.points(Eigen::Index(i), 2), im.depth[std::size_t(p)], 1e-6);
+    EXPECT_NEAR(s.points(Eigen::Index(i), 2), im.depth[std::size_t(p)], kDoubleTol);
   }
   // Without replacement the pixels are distinct.
   PointCloudSample<double> s2;

@@ -92,7 +92,8 @@ TEST(EmbreeRaycaster, HeadOnBoxFaceDepthIsExact) {
         EXPECT_NEAR(im.depth[i], 1.75f, 4 * 1.75f * gmap::tol<float>::eps()) << u << "," << v;
         EXPECT_EQ(im.link[i], 0);
         // |cos| between the face normal (the optical axis) and the ray (xn, yn, 1).
-        EXPECT_NEAR(im.cos_incidence[i], 1.0 / std::sqrt(1 + xn * xn + yn * yn), 1e-5);
+        EXPECT_NEAR(im.cos_incidence[i], 1.0 / std::sqrt(1 + xn * xn + yn * yn),
+                    64 * gmap::tol<float>::eps());
         ++checked;
       } else if (std::abs(xn) * 1.75 > 0.51 || std::abs(yn) * 1.75 > 0.51) {
         // Beyond the front face the ray could still hit the box's sides only if it entered
@@ -148,7 +149,7 @@ TEST(EmbreeRaycaster, ObliqueViewAgreesWithSlabIntersection) {
       };
       double t, tg, ts;
       int link, lg, ls;
-      Eigen::Vector3d n, ng, ns;
+      Eigen::Vector3d n = Eigen::Vector3d::Zero(), ng = n, ns = n;
       nearest(0, t, link, n);
       nearest(5e-4, tg, lg, ng);
       nearest(-5e-4, ts, ls, ns);
@@ -163,7 +164,8 @@ TEST(EmbreeRaycaster, ObliqueViewAgreesWithSlabIntersection) {
       ++hits;
       // t is the camera z because dc has z = 1.
       EXPECT_NEAR(im.depth[i], t, 16 * t * gmap::tol<float>::eps()) << u << "," << v;
-      EXPECT_NEAR(im.cos_incidence[i], std::abs(n.dot(d)) / d.norm(), 1e-4);
+      EXPECT_NEAR(im.cos_incidence[i], std::abs(n.dot(d)) / d.norm(),
+                  1024 * gmap::tol<float>::eps());
     }
   EXPECT_GT(hits, 500);
   EXPECT_GT(robust_checked, cam.width * cam.height * 9 / 10);
