@@ -4,7 +4,9 @@
 
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <string>
+#include <type_traits>
 
 template <class T>
 class ObjLoaderTest : public ::testing::Test {};
@@ -62,6 +64,7 @@ TYPED_TEST(ObjLoaderTest, MinimalReaderRefusesMalformedRecords) {
       {"v 0 0 0\nv 1 0 0\nf 1 2\n", "a face has 2 vertices"},
       {"v 0 0 0\nv 1 0 0\nv 0 1 0\nf -4 1 2\n", "face index -4"},
       {"v inf 0 0\n", "not a finite number"},
+      {std::is_same_v<S, float> ? "v 1e300 0 0\n" : "v 1e999 0 0\n", "not a finite number"},
   };
   for (const auto& [text, want] : cases) {
     const std::string e =
@@ -124,4 +127,31 @@ TYPED_TEST(ObjLoaderTest, AgreesWithMinimalReaderOnRealMeshes) {
     ++files;
   }
   EXPECT_GT(files, 0);
+}
+
+// Robustness: seeded mutations of OBJ text either parse into a valid mesh or are refused with
+// gmap::runtime_error.
+TYPED_TEST(ObjLoaderTest, MutatedTextParsesOrThrowsRuntimeError) {
+  using S = TypeParam;
+  std::mt19937 rng(99);
+  const std::string text = kObj;
+  const char alphabet[] = "vf /-+.0123456789e#\n";
+  int refused = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    std::string t = text;
+    for (int k = 0; k < 2; ++k)
+      t[std::uniform_int_distribution<std::size_t>(0, t.size() - 1)(rng)] =
+          alphabet[std::uniform_int_distribution<std::size_t>(0, sizeof(alphabet) - 2)(rng)];
+    try {
+      const auto m = gmap::scene::read_obj_minimal<S>(t, "m.obj");
+      if (m.F.size() > 0) {
+        EXPECT_GE(m.F.minCoeff(), 0);
+        EXPECT_LT(m.F.maxCoeff(), m.V.rows());
+      }
+      EXPECT_TRUE(m.V.allFinite());
+    } catch (const gmap::runtime_error&) {
+      ++refused;
+    }
+  }
+  EXPECT_GT(refused, 0);
 }

@@ -4,7 +4,10 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <random>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "gmap/scene/forward_kinematics.hpp"
@@ -259,6 +262,10 @@ TYPED_TEST(UrdfLoaderTest, RefusesMalformedFiles) {
         "not a finite number"}},
       {urdf("<limit lower=\"nan\" upper=\"1\"/>"), {"attribute 'lower'", "not a finite number"}},
       {urdf("<limit lower=\"0\" upper=\"1e999\"/>"), {"attribute 'upper'"}},
+      // Finite as a double, not as a float: refused for float, accepted for double.
+      {urdf(std::is_same_v<S, float> ? "<limit lower=\"0\" upper=\"1e300\"/>"
+                                     : "<limit lower=\"0\" upper=\"1e999\"/>"),
+       {"attribute 'upper'", "not a finite number"}},
       {urdf("<limit lower=\"0\" upper=\"1 2\"/>"), {"attribute 'upper'", "more than 1"}},
       {urdf("<origin xyz=\"1 2\"/><limit/>"), {"attribute 'xyz'", "2 numbers"}},
       {urdf("<origin rpy=\"0 0 0x1\"/><limit/>"), {"attribute 'rpy'", "0x1"}},
@@ -332,4 +339,35 @@ TYPED_TEST(UrdfLoaderTest, Refuses3763) {
   EXPECT_NE(e.find(path), std::string::npos) << e;
   EXPECT_NE(e.find("joint 'joint_2'"), std::string::npos) << e;
   EXPECT_NE(e.find("attribute 'upper'"), std::string::npos) << e;
+}
+
+// Robustness: seeded truncations and byte mutations of a real URDF either parse or are refused
+// with gmap::runtime_error (never another exception, never a crash).
+TEST(UrdfLoaderRobustness, MutatedFilesParseOrThrowRuntimeError) {
+  const std::string path = GMAP_SOURCE_DIR "/../shared/data/partnet_mobility/40147/mobility.urdf";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "shared data not present";
+  const std::string text = gmap::scene::read_text_file(path);
+  std::mt19937 rng(2024);
+  const char alphabet[] = "<>/=\"' -.0123456789eEznab&;#!?[]\n";
+  int parsed = 0, refused = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    std::string t = text;
+    if (trial % 2 == 0) {
+      t.resize(std::uniform_int_distribution<std::size_t>(0, t.size())(rng));
+    } else {
+      for (int k = 0; k < 3; ++k)
+        t[std::uniform_int_distribution<std::size_t>(0, t.size() - 1)(rng)] =
+            alphabet[std::uniform_int_distribution<std::size_t>(0, sizeof(alphabet) - 2)(rng)];
+    }
+    try {
+      const auto m = gmap::scene::parse_urdf<double>(t, "mutated.urdf");
+      gmap::scene::validate(m.object);  // anything that parses is a valid tree
+      ++parsed;
+    } catch (const gmap::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("mutated.urdf"), std::string::npos) << e.what();
+      ++refused;
+    }
+  }
+  EXPECT_GT(refused, 0);
+  EXPECT_EQ(parsed + refused, 400);
 }

@@ -68,7 +68,9 @@ TriangleMesh<Scalar> read_obj_minimal(std::string_view text, const std::string& 
         const char* e = tok.data() + tok.size();
         if (b != e && *b == '+') ++b;
         const auto r = std::from_chars(b, e, x);
-        if (tok.empty() || r.ec != std::errc() || r.ptr != e || !std::isfinite(x))
+        // Finite in Scalar too: 1e99 is a double but overflows a float.
+        if (tok.empty() || r.ec != std::errc() || r.ptr != e || !std::isfinite(x) ||
+            !std::isfinite(static_cast<double>(Scalar(x))))
           gmap::detail::raise<runtime_error>(fn, source, ":", line_no, ": vertex coordinate \"",
                                              std::string(tok), "\" is not a finite number");
         v.push_back(Scalar(x));

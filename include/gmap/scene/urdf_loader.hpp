@@ -100,7 +100,10 @@ void urdf_numbers(const UrdfContext& ctx, const XmlElement& el, const char* key,
     if (b != end && *b == '+') ++b;  // from_chars rejects a leading '+', XML Schema allows it
     double v = 0;
     const auto r = std::from_chars(b, end, v);
-    if (r.ec != std::errc() || r.ptr != end || !std::isfinite(v)) bad(token);
+    // Finite in Scalar too: 1e99 is a double but overflows a float.
+    if (r.ec != std::errc() || r.ptr != end || !std::isfinite(v) ||
+        !std::isfinite(static_cast<double>(Scalar(v))))
+      bad(token);
     out[k++] = Scalar(v) + Scalar(0);  // + 0 turns "-0.0" into +0
     i = e;
   }
