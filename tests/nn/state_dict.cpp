@@ -13,6 +13,18 @@
 
 #include "gmap/io/safetensors.hpp"
 
+// Compile every public template for both scalars (STYLE R10).
+template gmap::nn::LoadReport gmap::nn::load_state_dict<float>(
+    std::vector<gmap::nn::Parameter<float>>&, const gmap::io::TensorMap&, gmap::nn::LoadMode,
+    const std::string&);
+template gmap::nn::LoadReport gmap::nn::load_state_dict<double>(
+    std::vector<gmap::nn::Parameter<double>>&, const gmap::io::TensorMap&, gmap::nn::LoadMode,
+    const std::string&);
+template gmap::io::TensorMap gmap::nn::state_dict<float>(
+    const std::vector<gmap::nn::Parameter<float>>&, gmap::io::DType, const std::string&);
+template gmap::io::TensorMap gmap::nn::state_dict<double>(
+    const std::vector<gmap::nn::Parameter<double>>&, gmap::io::DType, const std::string&);
+
 namespace {
 
 using gmap::io::DType;

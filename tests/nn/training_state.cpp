@@ -11,6 +11,22 @@
 
 #include <unistd.h>
 
+// Compile every public template for both scalars (STYLE R10).
+template void gmap::nn::save_training_state<float>(const std::filesystem::path&,
+                                                   const std::vector<gmap::nn::Parameter<float>>&,
+                                                   const gmap::nn::AdamW<float>&,
+                                                   const gmap::io::Metadata&);
+template void gmap::nn::save_training_state<double>(const std::filesystem::path&,
+                                                    const std::vector<gmap::nn::Parameter<double>>&,
+                                                    const gmap::nn::AdamW<double>&,
+                                                    const gmap::io::Metadata&);
+template void gmap::nn::load_training_state<float>(const std::filesystem::path&,
+                                                   std::vector<gmap::nn::Parameter<float>>&,
+                                                   gmap::nn::AdamW<float>&, gmap::io::Metadata*);
+template void gmap::nn::load_training_state<double>(const std::filesystem::path&,
+                                                    std::vector<gmap::nn::Parameter<double>>&,
+                                                    gmap::nn::AdamW<double>&, gmap::io::Metadata*);
+
 namespace {
 
 namespace fs = std::filesystem;

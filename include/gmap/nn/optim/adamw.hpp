@@ -49,6 +49,7 @@ struct AdamWOptions {
 template <class Scalar>
 class AdamW {
  public:
+  /// Row-major matrix holding one moment of one parameter.
   using Matrix = RowMatrix<Scalar>;
 
   /// Optimizer state of one parameter (each rows×cols like the parameter; empty for a

@@ -70,6 +70,7 @@ class CosineSchedule {
     optimizer.set_lr((*this)(t));
   }
 
+  /// The settings this schedule was built with.
   const CosineScheduleOptions& options() const { return o_; }
 
  private:
