@@ -104,6 +104,10 @@ class EmbreeRaycaster {
     rtcCommitScene(scene_);
     if (rtcGetDeviceError(device_) != RTC_ERROR_NONE)
       gmap::detail::raise<runtime_error>(fn, "Embree failed to build the scene");
+    RTCBounds b;
+    rtcGetSceneBounds(scene_, &b);
+    lo_ = Eigen::Vector3f(b.lower_x, b.lower_y, b.lower_z);
+    hi_ = Eigen::Vector3f(b.upper_x, b.upper_y, b.upper_z);
   }
 
   /// Renders a depth image (no noise): depth = z of the first hit in the camera frame, the link
@@ -130,6 +134,34 @@ class EmbreeRaycaster {
                 cy = float(camera.cy);
     const float zmin = float(camera.min_depth), zmax = float(camera.max_depth);
     const int W = camera.width;
+    // Only pixels inside the projection of the scene's bounding box can see it (it is convex):
+    // cast rays there and clear the rest. If a corner is behind the camera, cast every ray.
+    int u_lo = 0, u_hi = W - 1, v_lo = 0, v_hi = camera.height - 1;
+    if (lo_.x() <= hi_.x()) {
+      double ul = 1e300, uh = -1e300, vl = 1e300, vh = -1e300;
+      bool all_front = true;
+      for (int c = 0; c < 8; ++c) {
+        const Eigen::Matrix<Scalar, 3, 1> p_obj(Scalar((c & 1) ? hi_.x() : lo_.x()),
+                                                Scalar((c & 2) ? hi_.y() : lo_.y()),
+                                                Scalar((c & 4) ? hi_.z() : lo_.z()));
+        const Eigen::Matrix<Scalar, 3, 1> p = T_camera_object * p_obj;
+        if (!(p.z() > Scalar(1e-6))) {
+          all_front = false;
+          break;
+        }
+        const double u = double(camera.fx * p.x() / p.z() + camera.cx);
+        const double v = double(camera.fy * p.y() / p.z() + camera.cy);
+        ul = std::min(ul, u), uh = std::max(uh, u), vl = std::min(vl, v), vh = std::max(vh, v);
+      }
+      if (all_front) {
+        u_lo = int(std::max(0.0, std::floor(ul) - 1)),
+        u_hi = int(std::min(double(W - 1), std::ceil(uh) + 1));
+        v_lo = int(std::max(0.0, std::floor(vl) - 1));
+        v_hi = int(std::min(double(camera.height - 1), std::ceil(vh) + 1));
+      }
+    } else {
+      u_lo = 0, u_hi = -1;  // empty scene: nothing to hit
+    }
     RTCScene scene = scene_;
     const std::vector<int>& geom_link = geom_link_;
     parallel_for(
@@ -139,11 +171,24 @@ class EmbreeRaycaster {
           rtcInitIntersectContext(&ctx);
           alignas(64) RTCRayHit16 rh;
           alignas(64) int valid[16];
-          for (std::ptrdiff_t v = v0; v < v1; ++v)
-            for (int u0 = 0; u0 < W; u0 += 16) {
+          for (std::ptrdiff_t v = v0; v < v1; ++v) {
+            const std::size_t row = std::size_t(v) * std::size_t(W);
+            if (v < v_lo || v > v_hi || u_hi < u_lo) {
+              std::fill_n(image.depth.begin() + std::ptrdiff_t(row), W, 0.f);
+              std::fill_n(image.link.begin() + std::ptrdiff_t(row), W, -1);
+              std::fill_n(image.cos_incidence.begin() + std::ptrdiff_t(row), W, 0.f);
+              continue;
+            }
+            for (int u = 0; u < u_lo; ++u)
+              image.depth[row + std::size_t(u)] = 0.f, image.link[row + std::size_t(u)] = -1,
+                                image.cos_incidence[row + std::size_t(u)] = 0.f;
+            for (int u = u_hi + 1; u < W; ++u)
+              image.depth[row + std::size_t(u)] = 0.f, image.link[row + std::size_t(u)] = -1,
+                                image.cos_incidence[row + std::size_t(u)] = 0.f;
+            for (int u0 = u_lo; u0 <= u_hi; u0 += 16) {
               for (int k = 0; k < 16; ++k) {
                 const int u = u0 + k;
-                valid[k] = u < W ? -1 : 0;
+                valid[k] = u <= u_hi ? -1 : 0;
                 const Eigen::Vector3f d_cam((float(u) - cx) / fx, (float(v) - cy) / fy, 1.f);
                 const Eigen::Vector3f d = R * d_cam;  // |d_cam|.z = 1 so t is the camera z
                 rh.ray.org_x[k] = o.x(), rh.ray.org_y[k] = o.y(), rh.ray.org_z[k] = o.z();
@@ -158,7 +203,7 @@ class EmbreeRaycaster {
                 rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
               }
               rtcIntersect16(valid, scene, &ctx, &rh);
-              for (int k = 0; k < 16 && u0 + k < W; ++k) {
+              for (int k = 0; k < 16 && u0 + k <= u_hi; ++k) {
                 const std::size_t i = std::size_t(v) * std::size_t(W) + std::size_t(u0 + k);
                 if (rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) {
                   image.depth[i] = 0.f, image.link[i] = -1, image.cos_incidence[i] = 0.f;
@@ -173,6 +218,7 @@ class EmbreeRaycaster {
                 image.cos_incidence[i] = nn > 0.f ? std::abs(n.dot(d)) / nn : 0.f;
               }
             }
+          }
         },
         max_threads);
   }
@@ -210,6 +256,8 @@ class EmbreeRaycaster {
   RTCDevice device_ = nullptr;
   RTCScene scene_ = nullptr;
   std::vector<int> geom_link_;  ///< Embree geometry id → link index
+  Eigen::Vector3f lo_ = Eigen::Vector3f::Constant(1.f),
+                  hi_ = Eigen::Vector3f::Constant(-1.f);  ///< scene bounds
 };
 
 }  // namespace gmap::scene
