@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <limits>
+#include <random>
 
 namespace {
 
@@ -71,6 +72,27 @@ TEST(PushPull, ContactVelocityMatchesMotionDerivative) {
   EXPECT_LE((v * j.range - fd).cwiseAbs().maxCoeff(), 1e-8);
   const Eigen::Vector3d v_back = gmap::contact_velocity(j, 0.1, p);
   EXPECT_LE((v_back + v).cwiseAbs().maxCoeff(), 1e-15);
+}
+
+// The cloud overload: a noisy door panel in the plane y = 0 seen from +y (normal +y → opening
+// about +z is a pull) and from −y (normal −y → a push).
+TYPED_TEST(PushPullTest, NormalFromTheCloud) {
+  using S = TypeParam;
+  std::mt19937 rng(51);
+  std::uniform_real_distribution<double> U(0, 1);
+  gmap::RowMatrix<S> P(400, 3);
+  for (Eigen::Index i = 0; i < P.rows(); ++i)
+    P.row(i) << S(0.5 * U(rng)), S(1e-3 * (U(rng) - 0.5)), S(0.7 * U(rng));
+  const V3<S> p(S(0.45), S(0), S(0.35));
+  EXPECT_EQ(gmap::push_or_pull(door<S>(), S(0.8), P, p, 16, V3<S>(S(0.3), S(1), S(0.3))),
+            gmap::ContactMode::pull);
+  EXPECT_EQ(gmap::push_or_pull(door<S>(), S(0.8), P, p, 16, V3<S>(S(0.3), S(-1), S(0.3))),
+            gmap::ContactMode::push);
+  EXPECT_THROW(gmap::push_or_pull(door<S>(), S(0.8), P, p, 0, V3<S>(S(0), S(1), S(0))),
+               gmap::invalid_argument);
+  const gmap::RowMatrix<S> empty(0, 3);
+  EXPECT_THROW(gmap::push_or_pull(door<S>(), S(0.8), empty, p, 3, V3<S>(S(0), S(1), S(0))),
+               gmap::invalid_argument);
 }
 
 TYPED_TEST(PushPullTest, BadInputThrows) {

@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "gmap/core/error.hpp"
+#include "gmap/geometry/normal_estimation.hpp"
 #include "gmap/kinematics/detail/finite.hpp"
 #include "gmap/kinematics/joint.hpp"
 
@@ -71,6 +72,25 @@ ContactMode push_or_pull(const Joint<Scalar>& joint, Scalar s_target,
     detail::raise<invalid_argument>(fn, "the contact lies on the joint axis and does not move; ",
                                     "pick a contact point away from the hinge");
   return d.dot(nn) > Scalar(0) ? ContactMode::pull : ContactMode::push;
+}
+
+/// Push/pull with the normal estimated from the cloud: n = gmap::estimate_normal(P, p, K,
+/// viewpoint) (PCA of the K points of P nearest to p, oriented toward the viewpoint, i.e. toward
+/// the side the camera and the gripper see), then push_or_pull(joint, s_target, p, n).
+/// @param[in] joint      the joint
+/// @param[in] s_target   target state s' ≠ s
+/// @param[in] P          #P by 3 cloud around the contact (the part's points suffice)
+/// @param[in] p          contact point, 3-vector
+/// @param[in] K          neighbourhood size for the normal, 3 ≤ K ≤ #P
+/// @param[in] viewpoint  3-vector, e.g. the camera centre
+/// @throws gmap::invalid_argument as push_or_pull and gmap::estimate_normal (bad cloud, K)
+template <class Scalar, class DerivedCloud, class DerivedP, class DerivedV>
+ContactMode push_or_pull(const Joint<Scalar>& joint, Scalar s_target,
+                         const Eigen::MatrixBase<DerivedCloud>& P,
+                         const Eigen::MatrixBase<DerivedP>& p, Eigen::Index K,
+                         const Eigen::MatrixBase<DerivedV>& viewpoint) {
+  const Eigen::Matrix<Scalar, 3, 1> n = estimate_normal(P, p, K, viewpoint);
+  return push_or_pull(joint, s_target, p, n);
 }
 
 }  // namespace gmap
