@@ -47,8 +47,8 @@ struct FpsWorkspace {
       z.resize(n);
       dist.resize(n);
     }
-    detail::grow(ids, std::size_t(n));
-    detail::grow(slot, std::size_t(n));
+    detail::geo_grow(ids, std::size_t(n));
+    detail::geo_grow(slot, std::size_t(n));
   }
 };
 
@@ -81,10 +81,10 @@ void fps_morton_order(const Eigen::MatrixBase<DerivedP>& P, FpsWorkspace<Scalar>
   Scalar ext = 0;
   for (int a = 0; a < 3; ++a) ext = std::max(ext, hi[a] - lo[a]);
   const double inv = ext > Scalar(0) ? 1023.0 / double(ext) : 0.0;
-  grow(ws.code, std::size_t(n));
-  grow(ws.code2, std::size_t(n));
-  grow(ws.tmp, std::size_t(n));
-  grow(ws.counts, std::size_t(1025));
+  geo_grow(ws.code, std::size_t(n));
+  geo_grow(ws.code2, std::size_t(n));
+  geo_grow(ws.tmp, std::size_t(n));
+  geo_grow(ws.counts, std::size_t(1025));
   for (Eigen::Index i = 0; i < n; ++i) {
     std::uint32_t c = 0;
     for (int a = 0; a < 3; ++a) {
@@ -171,8 +171,8 @@ void farthest_point_sampling(const Eigen::MatrixBase<DerivedP>& P, Eigen::Index 
   }
   const Index B = detail::fps_block;
   const Index blocks = (n + B - 1) / B;
-  detail::grow(ws.box, std::size_t(6 * blocks));
-  detail::grow(ws.block_max, std::size_t(blocks));
+  detail::geo_grow(ws.box, std::size_t(6 * blocks));
+  detail::geo_grow(ws.block_max, std::size_t(blocks));
   for (Index b = 0; b < blocks; ++b) {
     const Index s0 = b * B, len = std::min(B, n - s0);
     Scalar* box = ws.box.data() + 6 * b;

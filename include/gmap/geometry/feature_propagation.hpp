@@ -67,7 +67,7 @@ void feature_propagation(const Eigen::MatrixBase<DerivedQ>& Q, const Eigen::Matr
     detail::raise<invalid_argument>(fn, "Fs has NaN or infinite entries; repair the features");
   const Eigen::Index nq = Q.rows(), C = Fs.cols();
   knn(S, Q, K, ws.indices, ws.squared_distances, ws.knn);
-  detail::shape(F, nq, C);
+  detail::geo_resize(F, nq, C);
   unsigned threads = options.threads;
   if (threads == 0)
     threads = double(nq) * double(C) * double(K) >= 1.0e6 ? ThreadPool::global().threads() : 1u;

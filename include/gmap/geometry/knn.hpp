@@ -105,16 +105,16 @@ void knn_check(const char* fn, const Eigen::MatrixBase<DerivedP>& P,
 
 template <class Scalar>
 void knn_prepare_buffers(KnnWorkspace<Scalar>& ws, unsigned threads, Eigen::Index K) {
-  grow(ws.buffer, std::size_t(threads) * std::size_t(knn_block));
-  grow(ws.best, std::size_t(threads) * std::size_t(K));
+  geo_grow(ws.buffer, std::size_t(threads) * std::size_t(knn_block));
+  geo_grow(ws.best, std::size_t(threads) * std::size_t(K));
 }
 
 template <class Scalar>
 void knn_load_soa(KnnWorkspace<Scalar>& ws, const auto& P) {
   const Eigen::Index n = P.rows();
-  grow(ws.x, std::size_t(n));
-  grow(ws.y, std::size_t(n));
-  grow(ws.z, std::size_t(n));
+  geo_grow(ws.x, std::size_t(n));
+  geo_grow(ws.y, std::size_t(n));
+  geo_grow(ws.z, std::size_t(n));
   for (Eigen::Index j = 0; j < n; ++j) {
     ws.x[j] = Scalar(P(j, 0));
     ws.y[j] = Scalar(P(j, 1));
@@ -196,12 +196,12 @@ void knn_grid_build(KnnWorkspace<Scalar>& ws, const auto& P, Eigen::Index occupa
     ws.dims[a] = std::min<Eigen::Index>(ws.dims[a], Eigen::Index(max_per_axis));
     cells *= ws.dims[a];
   }
-  grow(ws.cell_start, std::size_t(cells + 1));
-  grow(ws.cell_of, std::size_t(n));
-  grow(ws.x, std::size_t(n));
-  grow(ws.y, std::size_t(n));
-  grow(ws.z, std::size_t(n));
-  grow(ws.ids, std::size_t(n));
+  geo_grow(ws.cell_start, std::size_t(cells + 1));
+  geo_grow(ws.cell_of, std::size_t(n));
+  geo_grow(ws.x, std::size_t(n));
+  geo_grow(ws.y, std::size_t(n));
+  geo_grow(ws.z, std::size_t(n));
+  geo_grow(ws.ids, std::size_t(n));
   std::fill(ws.cell_start.begin(), ws.cell_start.begin() + (cells + 1), Eigen::Index(0));
   for (Eigen::Index j = 0; j < n; ++j) {
     Eigen::Index c[3];
@@ -336,8 +336,8 @@ void knn(const Eigen::MatrixBase<DerivedP>& P, const Eigen::MatrixBase<DerivedQ>
          const KnnOptions& options = {}) {
   detail::knn_check("knn", P, Q, K);
   const Eigen::Index n = P.rows(), nq = Q.rows();
-  detail::shape(indices, nq, K);
-  detail::shape(squared_distances, nq, K);
+  detail::geo_resize(indices, nq, K);
+  detail::geo_resize(squared_distances, nq, K);
 
   KnnPolicy policy = options.policy;
   const double work = double(n) * double(nq);

@@ -67,8 +67,8 @@ class NanoflannKnn {
              Eigen::PlainObjectBase<DerivedI>& indices,
              Eigen::PlainObjectBase<DerivedD>& squared_distances) const {
     detail::knn_check("NanoflannKnn::query", points_, Q, K);
-    detail::shape(indices, Q.rows(), K);
-    detail::shape(squared_distances, Q.rows(), K);
+    detail::geo_resize(indices, Q.rows(), K);
+    detail::geo_resize(squared_distances, Q.rows(), K);
     idx_.resize(std::size_t(K));
     dist_.resize(std::size_t(K));
     order_.resize(std::size_t(K));

@@ -90,11 +90,11 @@ void multi_scale_patches(const Eigen::MatrixBase<DerivedP>& P,
     // The previous level's points: P itself, or the previous centres.
     auto run = [&](const auto& C) {
       farthest_point_sampling(C, m, seed, L.center_indices, ws.fps);
-      detail::shape(L.centers, m, 3);
+      detail::geo_resize(L.centers, m, 3);
       for (Eigen::Index j = 0; j < m; ++j)
         for (int c = 0; c < 3; ++c) L.centers(j, c) = Scalar(C(L.center_indices(j), c));
       knn(C, L.centers, k, L.neighbors, L.squared_distances, ws.knn);
-      detail::shape(L.relative, m * k, 3);
+      detail::geo_resize(L.relative, m * k, 3);
       for (Eigen::Index j = 0; j < m; ++j)
         for (Eigen::Index t = 0; t < k; ++t)
           for (int c = 0; c < 3; ++c)

@@ -97,7 +97,7 @@ void estimate_normals(const Eigen::MatrixBase<DerivedP>& P, Eigen::Index K,
                                     "; use 3 ≤ K ≤ #P");
   knn(P, P, K, ws.indices, ws.squared_distances, ws.knn);
   const Eigen::Matrix<Scalar, 3, 1> v = viewpoint.template cast<Scalar>();
-  detail::shape(N, P.rows(), 3);
+  detail::geo_resize(N, P.rows(), 3);
   for (Eigen::Index i = 0; i < P.rows(); ++i) {
     Eigen::Matrix<Scalar, 3, 1> p;
     for (int c = 0; c < 3; ++c) p(c) = Scalar(P(i, c));

@@ -90,7 +90,7 @@ void normalize(const Eigen::MatrixBase<DerivedP>& P, NormalizeResult<Scalar>& ou
   const Scalar r = sqrt(r2);
   out.center = c;
   out.scale = r > Scalar(0) ? r : Scalar(1);
-  detail::shape(out.points, n, 3);
+  detail::geo_resize(out.points, n, 3);
   out.points = (P.template cast<Scalar>().rowwise() - c.transpose()) / out.scale;
 }
 

@@ -34,10 +34,10 @@ void check_cloud(const char* function, const char* name, const Eigen::MatrixBase
   }
 }
 
-/// A std::vector that only grows: `ensure(n)` reallocates only when n exceeds the capacity, so a
+/// A std::vector that only grows: reallocates only when n exceeds the current size, so a
 /// workspace reused at the same or smaller sizes never allocates.
 template <class T>
-T* grow(std::vector<T>& v, std::size_t n) {
+T* geo_grow(std::vector<T>& v, std::size_t n) {
   if (v.size() < n) v.resize(n);
   return v.data();
 }
@@ -45,7 +45,7 @@ T* grow(std::vector<T>& v, std::size_t n) {
 /// Resizes a dense output only when its shape differs (Eigen's resize is a no-op then too, but
 /// this keeps the intent explicit at the call sites).
 template <class Derived>
-void shape(Eigen::PlainObjectBase<Derived>& M, Eigen::Index rows, Eigen::Index cols) {
+void geo_resize(Eigen::PlainObjectBase<Derived>& M, Eigen::Index rows, Eigen::Index cols) {
   if (M.rows() != rows || M.cols() != cols) M.resize(rows, cols);
 }
 
