@@ -96,7 +96,7 @@ gmap::SE3d grasp() {
   return gmap::SE3d(R, Eigen::Vector3d(0.6, 0.02, 0.4));
 }
 
-// Options that give 100 waypoints: 6 approach (5 cm in 1 cm), 89 articulated, 5 retreat.
+// Options that give 100 waypoints: 7 approach, 89 articulated, 4 retreat.
 template <gmap::JointType type>
 void BM_PlanArticulation100(benchmark::State& state) {
   gmap::Jointd j;
