@@ -10,9 +10,7 @@
 #include "gmap/backend/cpu.hpp"
 #include "gmap/nn/detail/common.hpp"
 
-namespace gmap::nn {
-
-namespace detail {
+namespace gmap::detail {
 /// Checks rows % groups == 0 and returns K = rows / groups.
 inline Eigen::Index group_size(const char* fn, Eigen::Index rows, Eigen::Index groups) {
   if (groups < 1 || rows < groups || rows % groups != 0)
@@ -20,7 +18,9 @@ inline Eigen::Index group_size(const char* fn, Eigen::Index rows, Eigen::Index g
                             " equal groups; pass (G·K) rows with groups = G >= 1");
   return rows / groups;
 }
-}  // namespace detail
+}  // namespace gmap::detail
+
+namespace gmap::nn {
 
 /// y(g, c) = max_{k < K} x(g·K + k, c) for G groups of K consecutive rows (groups = 1: the max
 /// over all rows, PointNet's symmetric function). Ties go to the first row, as torch.max.

@@ -54,7 +54,9 @@ class MiniPointNet {
         conv2_(a, b),
         conv3_(2 * b, c),
         bn2_(c),
-        conv4_(c, out_channels) {}
+        conv4_(c, out_channels) {
+    set_prefix("");
+  }
 
   /// Loads prefix + "first_conv.{0,1,3}." and prefix + "second_conv.{0,1,3}.".
   /// @throws gmap::runtime_error naming a missing or mis-shaped tensor

@@ -30,7 +30,9 @@ class Mlp {
   /// @param out_features out (0: same as in)
   Mlp(Eigen::Index in_features, Eigen::Index hidden_features, Eigen::Index out_features = 0)
       : fc1_(in_features, hidden_features),
-        fc2_(hidden_features, out_features > 0 ? out_features : in_features) {}
+        fc2_(hidden_features, out_features > 0 ? out_features : in_features) {
+    set_prefix("");
+  }
 
   /// Loads prefix + "fc1.*" and prefix + "fc2.*".
   /// @throws gmap::runtime_error naming a missing or mis-shaped tensor

@@ -42,7 +42,9 @@ class MultiHeadAttention {
   /// @param qkv_bias whether qkv has a bias (timm: True; Point-MAE's configs: False)
   /// @throws gmap::invalid_argument when H does not divide C
   MultiHeadAttention(Eigen::Index dim, Eigen::Index heads, bool qkv_bias = true)
-      : c_(dim), h_(heads), qkv_(check(dim, heads), 3 * dim, qkv_bias), proj_(dim, dim, true) {}
+      : c_(dim), h_(heads), qkv_(check(dim, heads), 3 * dim, qkv_bias), proj_(dim, dim, true) {
+    set_prefix("");
+  }
 
   /// Loads prefix + "qkv.*" and prefix + "proj.*".
   /// @throws gmap::runtime_error naming a missing or mis-shaped tensor

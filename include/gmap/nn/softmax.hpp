@@ -11,9 +11,7 @@
 #include "gmap/backend/cpu.hpp"
 #include "gmap/nn/detail/common.hpp"
 
-namespace gmap::nn {
-
-namespace detail {
+namespace gmap::detail {
 /// In-place row-wise softmax of rows [b, e) of `m`: subtract the row maximum before exp so that
 /// no exp overflows (the result is unchanged since softmax is shift-invariant).
 template <class M>
@@ -31,7 +29,9 @@ void softmax_rows_inplace(M& m, Eigen::Index b, Eigen::Index e) {
     r /= r.sum();
   }
 }
-}  // namespace detail
+}  // namespace gmap::detail
+
+namespace gmap::nn {
 
 /// y_ij = exp(x_ij − max_j x_ij) / Σ_k exp(x_ik − max_j x_ij) over each row (the channels).
 template <class Scalar, class Backend = backend::Cpu>

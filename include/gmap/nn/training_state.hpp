@@ -96,7 +96,8 @@ void save_training_state(const std::filesystem::path& path,
 
 /// Restores what save_training_state wrote: parameter values, the optimizer's moments, step and
 /// hyper-parameters. Everything is checked before anything is assigned, so on error the model
-/// and optimizer are unchanged.
+/// and optimizer are unchanged. Weight-decay exclusions (AdamW::exclude_from_weight_decay) are
+/// configuration, not state: the optimizer keeps its own.
 /// @param[in]     path        the file
 /// @param[in,out] parameters  the model's parameters and buffers (same names as when saved)
 /// @param[in,out] optimizer   an AdamW over the same parameters

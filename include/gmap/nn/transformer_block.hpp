@@ -44,7 +44,9 @@ class TransformerBlock {
       : norm1_(dim, eps),
         attn_(dim, heads, qkv_bias),
         norm2_(dim, eps),
-        mlp_(dim, hidden(dim, mlp_ratio)) {}
+        mlp_(dim, hidden(dim, mlp_ratio)) {
+    set_prefix("");
+  }
 
   /// Loads every tensor under `prefix` (e.g. "blocks.0.").
   /// @throws gmap::runtime_error naming a missing or mis-shaped tensor

@@ -1,0 +1,88 @@
+#include "gmap/nn/layer_norm.hpp"
+
+#include <gtest/gtest.h>
+
+#include "layer_check.hpp"
+
+namespace nn = gmap::nn;
+using gmap::backend::Cpu;
+using gmap::backend::Reference;
+using gmap::test_nn::Md;
+using gmap::test_nn::random_matrix;
+
+template class gmap::nn::LayerNorm<float, Cpu>;
+template class gmap::nn::LayerNorm<double, Reference>;
+
+namespace {
+auto fwd = [](auto& l, const auto& x, auto& c) -> const auto& { return l.forward(x, c); };
+}
+
+TEST(LayerNorm, GradientCheckReferenceAndCpu) {
+  nn::LayerNorm<double, Reference> ref(6);
+  nn::LayerNorm<double, Cpu> cpu(6);
+  gmap::test_nn::randomize(ref, 1);
+  gmap::test_nn::copy_parameters(cpu, ref);
+  gmap::test_nn::expect_gradients_match(ref, random_matrix(5, 6, 2), fwd, 3);
+  gmap::test_nn::expect_gradients_match(cpu, random_matrix(5, 6, 2), fwd, 3);
+}
+
+TEST(LayerNorm, ForwardMatchesPlainFormula) {
+  nn::LayerNorm<double> ln(7, 1e-6);
+  gmap::test_nn::randomize(ln, 4);
+  const Md x = random_matrix(4, 7, 5, -3, 3);
+  nn::LayerNorm<double>::Cache c;
+  const Md y = ln.forward(x, c);
+  for (int i = 0; i < 4; ++i) {
+    double mean = 0, var = 0;
+    for (int j = 0; j < 7; ++j) mean += x(i, j) / 7;
+    for (int j = 0; j < 7; ++j) var += (x(i, j) - mean) * (x(i, j) - mean) / 7;
+    for (int j = 0; j < 7; ++j)
+      EXPECT_NEAR(y(i, j), (x(i, j) - mean) / std::sqrt(var + 1e-6) * ln.weight()(0, j) +
+                               ln.bias()(0, j),
+                  16 * gmap::tol<double>::eps());
+  }
+}
+
+TEST(LayerNorm, CpuMatchesReferenceAndFloatMatchesDouble) {
+  nn::LayerNorm<float, Reference> ref(64);
+  nn::LayerNorm<float, Cpu> cpu(64);
+  nn::LayerNorm<double, Cpu> dbl(64);
+  gmap::test_nn::randomize(dbl, 6);
+  gmap::test_nn::copy_parameters(ref, dbl);
+  gmap::test_nn::copy_parameters(cpu, dbl);
+  const Md x = random_matrix(100, 64, 7);
+  const double tol = gmap::tol<float>::eps_12();  // 64-term float reductions
+  gmap::test_nn::expect_same_results(cpu, ref, x, fwd, fwd, tol, tol, 8);
+  gmap::test_nn::expect_same_results(cpu, dbl, x, fwd, fwd, tol, tol, 8);
+}
+
+TEST(LayerNorm, LoadAndErrors) {
+  nn::LayerNorm<float> ln(3);
+  gmap::io::TensorMap w;
+  w["norm.weight"] = gmap::io::Tensor::from_matrix(Md::Constant(1, 3, 2.0), {3});
+  try {
+    ln.load(w, "norm.");
+    FAIL();
+  } catch (const gmap::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("norm.bias"), std::string::npos) << e.what();
+  }
+  w["norm.bias"] = gmap::io::Tensor::from_matrix(Md::Constant(1, 4, 1.0), {4});
+  try {
+    ln.load(w, "norm.");
+    FAIL();
+  } catch (const gmap::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("(4,)"), std::string::npos) << e.what();
+  }
+  w["norm.bias"] = gmap::io::Tensor::from_matrix(Md::Constant(1, 3, 1.0), {3});
+  ln.load(w, "norm.");
+  EXPECT_EQ(ln.weight()(0, 2), 2.0f);
+  auto p = ln.parameters();
+  ASSERT_EQ(p.size(), 2u);
+  EXPECT_EQ(p[0].name, "norm.weight");
+  EXPECT_EQ(p[1].name, "norm.bias");
+  EXPECT_THROW(nn::LayerNorm<float>(0), gmap::invalid_argument);
+  EXPECT_THROW(nn::LayerNorm<float>(3, 0.0), gmap::invalid_argument);
+  nn::LayerNorm<float>::Cache c;
+  EXPECT_THROW(ln.forward(gmap::RowMatrix<float>::Zero(2, 4), c), gmap::invalid_argument);
+  EXPECT_THROW(ln.backward(gmap::RowMatrix<float>::Zero(2, 3), c), gmap::invalid_argument);
+}

@@ -1,0 +1,126 @@
+#include "gmap/nn/multi_head_attention.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "layer_check.hpp"
+
+namespace nn = gmap::nn;
+using gmap::backend::Cpu;
+using gmap::backend::Reference;
+using gmap::test_nn::Md;
+using gmap::test_nn::random_matrix;
+
+template class gmap::nn::MultiHeadAttention<float, Cpu>;
+template class gmap::nn::MultiHeadAttention<double, Reference>;
+
+namespace {
+// Self-attention written plainly from the definition, one sequence at a time.
+Md naive_attention(const Md& x, const Md& wqkv, const Md& bqkv, const Md& wp, const Md& bp,
+                   int heads, int batch) {
+  const int n = int(x.rows()), c = int(x.cols()), t = n / batch, d = c / heads;
+  Md qkv(n, 3 * c);
+  for (int i = 0; i < n; ++i)
+    for (int o = 0; o < 3 * c; ++o) {
+      double s = bqkv.size() ? bqkv(0, o) : 0.0;
+      for (int k = 0; k < c; ++k) s += x(i, k) * wqkv(o, k);
+      qkv(i, o) = s;
+    }
+  Md out = Md::Zero(n, c);
+  for (int b = 0; b < batch; ++b)
+    for (int h = 0; h < heads; ++h)
+      for (int i = 0; i < t; ++i) {
+        std::vector<double> s(t);
+        double mx = -1e300, z = 0;
+        for (int j = 0; j < t; ++j) {
+          double dot = 0;
+          for (int k = 0; k < d; ++k) dot += qkv(b * t + i, h * d + k) * qkv(b * t + j, c + h * d + k);
+          s[j] = dot / std::sqrt(double(d));
+          mx = std::max(mx, s[j]);
+        }
+        for (int j = 0; j < t; ++j) z += (s[j] = std::exp(s[j] - mx));
+        for (int j = 0; j < t; ++j)
+          for (int k = 0; k < d; ++k) out(b * t + i, h * d + k) += s[j] / z * qkv(b * t + j, 2 * c + h * d + k);
+      }
+  Md y(n, c);
+  for (int i = 0; i < n; ++i)
+    for (int o = 0; o < c; ++o) {
+      double s = bp(0, o);
+      for (int k = 0; k < c; ++k) s += out(i, k) * wp(o, k);
+      y(i, o) = s;
+    }
+  return y;
+}
+}  // namespace
+
+TEST(MultiHeadAttention, ForwardMatchesNaiveAttentionBatched) {
+  for (bool qkv_bias : {true, false}) {
+    nn::MultiHeadAttention<double> mha(8, 2, qkv_bias);
+    gmap::test_nn::randomize(mha, 1);
+    const Md x = random_matrix(10, 8, 2);
+    nn::MultiHeadAttention<double>::Cache c;
+    for (int batch : {1, 2}) {
+      const Md y = mha.forward(x, c, batch);
+      const Md expect = naive_attention(x, mha.qkv().weight(), mha.qkv().bias(),
+                                        mha.proj().weight(), mha.proj().bias(), 2, batch);
+      auto r = gmap::testing::allclose(y, expect, 256 * gmap::tol<double>::eps(), 0);
+      EXPECT_TRUE(r.ok) << r.report;
+    }
+  }
+}
+
+TEST(MultiHeadAttention, GradientCheckReferenceAndCpu) {
+  nn::MultiHeadAttention<double, Reference> ref(6, 3);
+  nn::MultiHeadAttention<double, Cpu> cpu(6, 3);
+  gmap::test_nn::randomize(ref, 3);
+  gmap::test_nn::copy_parameters(cpu, ref);
+  for (Eigen::Index batch : {1, 2}) {
+    auto f = [batch](auto& l, const auto& x, auto& c) -> const auto& { return l.forward(x, c, batch); };
+    gmap::test_nn::expect_gradients_match(ref, random_matrix(6, 6, 4), f, 5);
+    gmap::test_nn::expect_gradients_match(cpu, random_matrix(6, 6, 4), f, 5);
+  }
+}
+
+TEST(MultiHeadAttention, CpuMatchesReferenceAndFloatMatchesDouble) {
+  nn::MultiHeadAttention<float, Reference> ref(64, 4);
+  nn::MultiHeadAttention<float, Cpu> cpu(64, 4);
+  nn::MultiHeadAttention<double, Cpu> dbl(64, 4);
+  gmap::test_nn::randomize(dbl, 6, -0.2, 0.2);
+  gmap::test_nn::copy_parameters(ref, dbl);
+  gmap::test_nn::copy_parameters(cpu, dbl);
+  const Md x = random_matrix(2 * 48, 64, 7);
+  auto f = [](auto& l, const auto& xx, auto& c) -> const auto& { return l.forward(xx, c, 2); };
+  // Chains of 64- and 48-term float reductions through softmax: eps^(1/2) ≈ 3.5e-4.
+  const double tol = gmap::tol<float>::eps_12();
+  gmap::test_nn::expect_same_results(cpu, ref, x, f, f, tol, tol, 8);
+  gmap::test_nn::expect_same_results(cpu, dbl, x, f, f, tol, tol, 8);
+}
+
+TEST(MultiHeadAttention, LoadNamesAndErrors) {
+  nn::MultiHeadAttention<float> mha(4, 2);
+  mha.set_prefix("blocks.3.attn.");
+  auto p = mha.parameters();
+  ASSERT_EQ(p.size(), 4u);
+  EXPECT_EQ(p[0].name, "blocks.3.attn.qkv.weight");
+  EXPECT_EQ(p[0].value.rows(), 12);
+  EXPECT_EQ(p[1].name, "blocks.3.attn.qkv.bias");
+  EXPECT_EQ(p[2].name, "blocks.3.attn.proj.weight");
+  EXPECT_EQ(p[3].name, "blocks.3.attn.proj.bias");
+  gmap::io::TensorMap w;
+  w["a.qkv.weight"] = gmap::io::Tensor::from_matrix(Md::Zero(12, 4), {12, 4});
+  w["a.qkv.bias"] = gmap::io::Tensor::from_matrix(Md::Zero(1, 12), {12});
+  w["a.proj.weight"] = gmap::io::Tensor::from_matrix(Md::Zero(4, 4), {4, 4});
+  try {
+    mha.load(w, "a.");
+    FAIL();
+  } catch (const gmap::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("a.proj.bias"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(nn::MultiHeadAttention<float>(6, 4), gmap::invalid_argument);
+  EXPECT_THROW(nn::MultiHeadAttention<float>(6, 0), gmap::invalid_argument);
+  nn::MultiHeadAttention<float>::Cache c;
+  EXPECT_THROW(mha.forward(gmap::RowMatrix<float>::Zero(5, 4), c, 2), gmap::invalid_argument);
+  EXPECT_THROW(mha.forward(gmap::RowMatrix<float>::Zero(4, 3), c), gmap::invalid_argument);
+  EXPECT_THROW(mha.backward(gmap::RowMatrix<float>::Zero(4, 4), c), gmap::invalid_argument);
+}

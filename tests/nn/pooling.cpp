@@ -1,0 +1,101 @@
+// MaxPool, MeanPool, Concat and Gather (grouping and merging layers).
+#include <gtest/gtest.h>
+
+#include "gmap/nn/concat.hpp"
+#include "gmap/nn/gather.hpp"
+#include "gmap/nn/max_pool.hpp"
+#include "gmap/nn/mean_pool.hpp"
+#include "layer_check.hpp"
+
+namespace nn = gmap::nn;
+using gmap::backend::Cpu;
+using gmap::backend::Reference;
+using gmap::test_nn::Md;
+using gmap::test_nn::random_matrix;
+
+template class gmap::nn::MaxPool<float, Cpu>;
+template class gmap::nn::MaxPool<double, Reference>;
+template class gmap::nn::MeanPool<float, Cpu>;
+template class gmap::nn::MeanPool<double, Reference>;
+template class gmap::nn::Concat<float, Cpu>;
+template class gmap::nn::Concat<double, Reference>;
+template class gmap::nn::Gather<float, Cpu>;
+template class gmap::nn::Gather<double, Reference>;
+
+TEST(MaxPool, GroupsForwardArgmaxAndGradientCheck) {
+  const Md x = random_matrix(12, 5, 1);  // 3 groups of 4
+  nn::MaxPool<double> pool;
+  nn::MaxPool<double>::Cache c;
+  const Md y = pool.forward(x, c, 3);
+  ASSERT_EQ(y.rows(), 3);
+  for (int g = 0; g < 3; ++g)
+    for (int j = 0; j < 5; ++j) {
+      EXPECT_EQ(y(g, j), x.block(4 * g, j, 4, 1).maxCoeff());
+      EXPECT_EQ(x(c.argmax(g, j), j), y(g, j));
+    }
+  const Md all = pool.forward(x, c);
+  EXPECT_EQ(all, x.colwise().maxCoeff());
+  for (Eigen::Index groups : {1, 3, 12}) {
+    auto f = [groups](auto& l, const auto& xx, auto& cc) -> const auto& {
+      return l.forward(xx, cc, groups);
+    };
+    nn::MaxPool<double, Reference> ref;
+    gmap::test_nn::expect_gradients_match(ref, x, f, 2);
+    gmap::test_nn::expect_gradients_match(pool, x, f, 2);
+  }
+  Md tie = Md::Ones(3, 1);
+  pool.forward(tie, c);
+  EXPECT_EQ(c.argmax(0, 0), 0);  // ties go to the first row, as torch.max
+  EXPECT_THROW(pool.forward(x, c, 5), gmap::invalid_argument);
+  EXPECT_THROW(pool.forward(x, c, 0), gmap::invalid_argument);
+  EXPECT_THROW(pool.backward(Md::Zero(2, 2), c), gmap::invalid_argument);
+}
+
+TEST(MeanPool, GroupsForwardAndGradientCheck) {
+  const Md x = random_matrix(12, 5, 3);
+  nn::MeanPool<double> pool;
+  nn::MeanPool<double>::Cache c;
+  const Md y = pool.forward(x, c, 4);
+  for (int g = 0; g < 4; ++g)
+    for (int j = 0; j < 5; ++j)
+      EXPECT_NEAR(y(g, j), (x(3 * g, j) + x(3 * g + 1, j) + x(3 * g + 2, j)) / 3,
+                  4 * gmap::tol<double>::eps());
+  auto f = [](auto& l, const auto& xx, auto& cc) -> const auto& { return l.forward(xx, cc, 4); };
+  gmap::test_nn::expect_gradients_match(pool, x, f, 4);
+  EXPECT_THROW(pool.forward(x, c, 5), gmap::invalid_argument);
+  EXPECT_THROW(pool.backward(Md::Zero(3, 5), c), gmap::invalid_argument);
+}
+
+TEST(Concat, ForwardAndSplitBackward) {
+  const Md a = random_matrix(4, 2, 5), b = random_matrix(4, 3, 6);
+  nn::Concat<double> cat;
+  nn::Concat<double>::Cache c;
+  const Md y = cat.forward(a, b, c);
+  EXPECT_EQ(y.leftCols(2), a);
+  EXPECT_EQ(y.rightCols(3), b);
+  const Md dy = random_matrix(4, 5, 7);
+  const Md da = cat.backward(dy, c);
+  EXPECT_EQ(da, dy.leftCols(2));
+  EXPECT_EQ(c.db, dy.rightCols(3));
+  EXPECT_THROW(cat.forward(a, random_matrix(3, 3, 8), c), gmap::invalid_argument);
+  EXPECT_THROW(cat.backward(Md::Zero(4, 4), c), gmap::invalid_argument);
+}
+
+TEST(Gather, RepeatedIndicesScatterAddAndGradientCheck) {
+  const Md x = random_matrix(5, 3, 9);
+  const std::vector<int> idx = {4, 0, 4, 2};
+  nn::Gather<double> gather;
+  nn::Gather<double>::Cache c;
+  const Md y = gather.forward(x, idx, c);
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(y.row(i), x.row(idx[i]));
+  auto f = [&](auto& l, const auto& xx, auto& cc) -> const auto& { return l.forward(xx, idx, cc); };
+  gmap::test_nn::expect_gradients_match(gather, x, f, 10);
+  gather.forward(x, idx, c);
+  const Md dx = gather.backward(Md::Ones(4, 3), c);
+  EXPECT_EQ(dx(4, 0), 2.0);
+  EXPECT_EQ(dx(1, 0), 0.0);
+  const std::vector<int> bad = {0, 5};
+  EXPECT_THROW(gather.forward(x, bad, c), gmap::invalid_argument);
+  const std::vector<int> neg = {-1};
+  EXPECT_THROW(gather.forward(x, neg, c), gmap::invalid_argument);
+}

@@ -1,0 +1,152 @@
+// Mlp, TransformerBlock and TransformerEncoder (the composed transformer layers).
+#include <gtest/gtest.h>
+
+#include "gmap/nn/mlp.hpp"
+#include "gmap/nn/transformer_block.hpp"
+#include "gmap/nn/transformer_encoder.hpp"
+#include "layer_check.hpp"
+
+namespace nn = gmap::nn;
+using gmap::backend::Cpu;
+using gmap::backend::Reference;
+using gmap::test_nn::Md;
+using gmap::test_nn::random_matrix;
+
+template class gmap::nn::Mlp<float, Cpu>;
+template class gmap::nn::Mlp<double, Reference>;
+template class gmap::nn::TransformerBlock<float, Cpu>;
+template class gmap::nn::TransformerBlock<double, Reference>;
+template class gmap::nn::TransformerEncoder<float, Cpu>;
+template class gmap::nn::TransformerEncoder<double, Reference>;
+
+namespace {
+auto fwd = [](auto& l, const auto& x, auto& c) -> const auto& { return l.forward(x, c); };
+}
+
+TEST(Mlp, ForwardIsFc2GeluFc1AndGradientCheck) {
+  nn::Mlp<double> mlp(4, 7);
+  gmap::test_nn::randomize(mlp, 1);
+  const Md x = random_matrix(5, 4, 2);
+  nn::Mlp<double>::Cache c;
+  const Md y = mlp.forward(x, c);
+  Md h = (x * mlp.fc1().weight().transpose()).rowwise() + mlp.fc1().bias().row(0);
+  for (int i = 0; i < h.size(); ++i)
+    h.data()[i] = 0.5 * h.data()[i] * (1 + std::erf(h.data()[i] / std::sqrt(2.0)));
+  const Md expect = (h * mlp.fc2().weight().transpose()).rowwise() + mlp.fc2().bias().row(0);
+  EXPECT_TRUE(gmap::testing::allclose(y, expect, 64 * gmap::tol<double>::eps(), 0).ok);
+  nn::Mlp<double, Reference> ref(4, 7);
+  gmap::test_nn::copy_parameters(ref, mlp);
+  gmap::test_nn::expect_gradients_match(ref, x, fwd, 3);
+  gmap::test_nn::expect_gradients_match(mlp, x, fwd, 3);
+}
+
+TEST(TransformerBlock, ContractAndPreNormForward) {
+  // The contract, spelled exactly (small sizes).
+  gmap::nn::TransformerBlock<float> block(/*dim=*/12, /*heads=*/3, /*mlp_ratio=*/4.0);
+  gmap::test_nn::randomize(block, 4);
+  gmap::io::TensorMap weights;
+  for (auto& p : block.parameters())
+    weights["blocks.0." + p.name] = gmap::io::Tensor::from_matrix(p.value, p.shape);
+  block.load(weights, "blocks.0.");
+  typename decltype(block)::Cache cache;
+  const Eigen::MatrixX<float> x = random_matrix<float>(5, 12, 5);
+  Eigen::MatrixX<float> y = block.forward(x, cache);
+  Eigen::MatrixX<float> dx = block.backward(Eigen::MatrixX<float>::Ones(5, 12), cache);
+  EXPECT_EQ(dx.rows(), 5);
+  int n = 0;
+  for (auto& p : block.parameters()) {
+    EXPECT_EQ(p.name.rfind("blocks.0.", 0), 0u) << p.name;
+    EXPECT_GT(p.grad.cwiseAbs().maxCoeff(), 0.0f) << p.name;
+    ++n;
+  }
+  EXPECT_EQ(n, 12);
+  block.zero_grad();
+  for (auto& p : block.parameters()) EXPECT_EQ(p.grad.cwiseAbs().maxCoeff(), 0.0f);
+  EXPECT_EQ(block.parameters()[0].name, "blocks.0.norm1.weight");
+  EXPECT_EQ(block.parameters()[4].name, "blocks.0.attn.proj.weight");
+  EXPECT_EQ(block.parameters()[8].name, "blocks.0.mlp.fc1.weight");
+  EXPECT_EQ(block.parameters()[8].value.rows(), 48);
+
+  // Composition oracle: the sub-layers applied by hand.
+  nn::LayerNorm<float>::Cache n1, n2;
+  nn::MultiHeadAttention<float>::Cache a;
+  nn::Mlp<float>::Cache m;
+  const gmap::RowMatrix<float> xr = x;
+  const gmap::RowMatrix<float> x1 = xr + block.attn().forward(block.norm1().forward(xr, n1), a);
+  const gmap::RowMatrix<float> y2 = x1 + block.mlp().forward(block.norm2().forward(x1, n2), m);
+  EXPECT_TRUE(gmap::testing::allclose(gmap::RowMatrix<float>(y), y2, 0, 0).ok);
+}
+
+TEST(TransformerBlock, GradientCheckReferenceAndCpuBatched) {
+  nn::TransformerBlock<double, Reference> ref(6, 2, 2.0);
+  nn::TransformerBlock<double, Cpu> cpu(6, 2, 2.0);
+  gmap::test_nn::randomize(ref, 6);
+  gmap::test_nn::copy_parameters(cpu, ref);
+  auto f = [](auto& l, const auto& x, auto& c) -> const auto& { return l.forward(x, c, 2); };
+  gmap::test_nn::expect_gradients_match(ref, random_matrix(6, 6, 7), f, 8);
+  gmap::test_nn::expect_gradients_match(cpu, random_matrix(6, 6, 7), f, 8);
+}
+
+TEST(TransformerBlock, CpuMatchesReferenceAndFloatMatchesDouble) {
+  nn::TransformerBlock<float, Reference> ref(32, 4);
+  nn::TransformerBlock<float, Cpu> cpu(32, 4);
+  nn::TransformerBlock<double, Cpu> dbl(32, 4);
+  gmap::test_nn::randomize(dbl, 9, -0.2, 0.2);
+  gmap::test_nn::copy_parameters(ref, dbl);
+  gmap::test_nn::copy_parameters(cpu, dbl);
+  const Md x = random_matrix(40, 32, 10);
+  // Two residual branches of 32/128-term float reductions and two LayerNorms: eps^(1/2) scale,
+  // ×4 for the LayerNorm backward's division by σ.
+  const double tol = 4 * gmap::tol<float>::eps_12();
+  gmap::test_nn::expect_same_results(cpu, ref, x, fwd, fwd, tol, tol, 11);
+  gmap::test_nn::expect_same_results(cpu, dbl, x, fwd, fwd, tol, tol, 11);
+}
+
+TEST(TransformerEncoder, GradientCheckWithAndWithoutPositions) {
+  nn::TransformerEncoder<double, Cpu> enc(2, 4, 2, 2.0);
+  gmap::test_nn::randomize(enc, 12);
+  gmap::test_nn::expect_gradients_match(enc, random_matrix(5, 4, 13), fwd, 14);
+  Md pos = random_matrix(5, 4, 15);
+  auto fp = [&](auto& l, const auto& x, auto& c) -> const auto& { return l.forward(x, pos, c); };
+  gmap::test_nn::expect_gradients_match(enc, random_matrix(5, 4, 13), fp, 14);
+  // dpos by central differences.
+  const Md x = random_matrix(5, 4, 13);
+  const Md r = random_matrix(5, 4, 16);
+  nn::TransformerEncoder<double, Cpu>::Cache c;
+  enc.forward(x, pos, c);
+  enc.backward(r, c);
+  const Md dpos = c.dpos;
+  auto loss = [&] {
+    nn::TransformerEncoder<double, Cpu>::Cache cc;
+    return enc.forward(x, pos, cc).cwiseProduct(r).sum();
+  };
+  const Md num = gmap::testing::central_diff_gradient(loss, pos);
+  auto res = gmap::testing::allclose(dpos, num, gmap::tol<double>::eps_12() * 10,
+                                     100 * gmap::tol<double>::eps_12());
+  EXPECT_TRUE(res.ok) << res.report;
+}
+
+TEST(TransformerEncoder, NamesLoadAndErrors) {
+  nn::TransformerEncoder<float> enc(3, 8, 2);
+  auto p = enc.parameters();
+  EXPECT_EQ(p.size(), 3u * 12 + 2);
+  EXPECT_EQ(p[0].name, "blocks.0.norm1.weight");
+  EXPECT_EQ(p[12].name, "blocks.1.norm1.weight");
+  EXPECT_EQ(p.back().name, "norm.bias");
+  gmap::io::TensorMap w;
+  for (auto& q : p) w["enc." + q.name] = gmap::io::Tensor::from_matrix(q.value, q.shape);
+  w.erase("enc.blocks.2.mlp.fc2.bias");
+  try {
+    enc.load(w, "enc.");
+    FAIL();
+  } catch (const gmap::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("enc.blocks.2.mlp.fc2.bias"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_THROW(nn::TransformerEncoder<float>(0, 8, 2), gmap::invalid_argument);
+  EXPECT_THROW(nn::TransformerBlock<float>(8, 2, 0.0), gmap::invalid_argument);
+  nn::TransformerEncoder<float>::Cache c;
+  EXPECT_THROW(enc.backward(gmap::RowMatrix<float>::Zero(2, 8), c), gmap::invalid_argument);
+  EXPECT_THROW(enc.forward(gmap::RowMatrix<float>::Zero(2, 8), gmap::RowMatrix<float>::Zero(3, 8), c),
+               gmap::invalid_argument);
+}
