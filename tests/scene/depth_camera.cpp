@@ -8,6 +8,14 @@
 #include <cmath>
 #include <vector>
 
+// Compile every member for both scalars (STYLE R10).
+template struct gmap::scene::PinholeCamera<float>;
+template struct gmap::scene::PinholeCamera<double>;
+template struct gmap::scene::DepthNoise<float>;
+template struct gmap::scene::DepthNoise<double>;
+template struct gmap::scene::ViewpointRange<float>;
+template struct gmap::scene::ViewpointRange<double>;
+
 using gmap::scene::DepthImage;
 using gmap::scene::DepthNoise;
 using gmap::scene::PinholeCamera;

@@ -15,6 +15,9 @@
 using namespace gmap::scene;
 using Iso3d = Eigen::Isometry3d;
 
+template struct gmap::scene::PointCloudSample<float>;
+template struct gmap::scene::PointCloudSample<double>;
+
 namespace {
 
 // Closest point on triangle abc to p (Ericson, Real-Time Collision Detection, 5.1.5).
@@ -229,4 +232,28 @@ TEST(PointCloudSample, ErrorPaths) {
   ArticulatedObject<double> empty;
   empty.links.resize(1);
   EXPECT_THROW(bounding_sphere(empty, {Iso3d::Identity()}), gmap::invalid_argument);
+}
+
+TEST(PointCloudSample, FloatPipelineAgreesWithDouble) {
+  // The same object, state and viewpoint in float: Embree casts in float either way, so the
+  // labels are the same and the points agree to float precision.
+  EmbreeRaycaster rc;
+  DepthImage im;
+  const Fixture f = make(Category::dishwasher, 4, 0.5);
+  PointCloudSample<double> d;
+  PointCloudSample<float> s;
+  render_point_cloud(rc, f.obj, f.q, f.T_cam, kCam, DepthNoise<double>::none(), 512, 2, im, d);
+  const auto objf = f.obj.cast<float>();
+  const Eigen::VectorXf qf = f.q.cast<float>();
+  render_point_cloud(rc, objf, qf, Eigen::Isometry3f(f.T_cam.cast<float>()),
+                     PinholeCamera<float>{}.scaled(0.5f), DepthNoise<float>::none(), 512, 2, im, s);
+  ASSERT_EQ(s.parts.size(), d.parts.size());
+  EXPECT_EQ(s.pixel, d.pixel);
+  EXPECT_EQ(s.seg_label, d.seg_label);
+  for (Eigen::Index i = 0; i < 512; ++i)
+    EXPECT_LT((s.points.row(i).cast<double>() - d.points.row(i)).norm(),
+              64 * kFloatEps * (1 + d.points(i, 2)));
+  for (std::size_t k = 0; k < d.parts.size(); ++k)
+    EXPECT_LT((s.parts[k].params.axis.cast<double>() - d.parts[k].params.axis).norm(),
+              64 * kFloatEps);
 }
