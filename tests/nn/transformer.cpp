@@ -74,7 +74,11 @@ TEST(TransformerBlock, ContractAndPreNormForward) {
   const gmap::RowMatrix<float> xr = x;
   const gmap::RowMatrix<float> x1 = xr + block.attn().forward(block.norm1().forward(xr, n1), a);
   const gmap::RowMatrix<float> y2 = x1 + block.mlp().forward(block.norm2().forward(x1, n2), m);
-  EXPECT_TRUE(gmap::testing::allclose(gmap::RowMatrix<float>(y), y2, 0, 0).ok);
+  // Same operations; only the reduction order differs (x arrives column-major here, row-major
+  // in the oracle), so a few float ulps of O(1) values: eps^(3/4) ≈ 6.4e-6.
+  const double tol = gmap::tol<float>::eps_34();
+  auto r = gmap::testing::allclose(gmap::RowMatrix<float>(y), y2, tol, tol);
+  EXPECT_TRUE(r.ok) << r.report;
 }
 
 TEST(TransformerBlock, GradientCheckReferenceAndCpuBatched) {
