@@ -15,6 +15,11 @@
 #include "gmap/core/tolerance.hpp"
 
 // ---- allocation counter (to check that step() does not allocate) ----
+// GCC 12 flags free() inside a replaced operator delete as "mismatched" once it inlines the
+// replaced operator new (which calls malloc): a false positive for replacement functions.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+#endif
 namespace {
 std::atomic<long> g_allocations{0};
 }
@@ -157,6 +162,40 @@ TYPED_TEST(AdamWTest, WeightDecayIsDecoupledFromTheMoments) {
   // Adam with L2 regularization would have fed λp into m and v; AdamW leaves them at zero.
   EXPECT_EQ(opt.state()[0].exp_avg.norm(), Scalar(0));
   EXPECT_EQ(opt.state()[0].exp_avg_sq.norm(), Scalar(0));
+}
+
+TYPED_TEST(AdamWTest, ExcludedParametersGetNoWeightDecay) {
+  using Scalar = TypeParam;
+  auto blocks = make_blocks<Scalar>(4);
+  blocks[1].name = "fc.bias";
+  blocks[3].name = "cls_token";
+  auto params = views(blocks);
+  params[2].shape = {5};  // a 1-D parameter (e.g. a norm weight)
+  gmap::nn::AdamWOptions o;
+  o.lr = 0.1;
+  o.weight_decay = 0.5;
+  gmap::nn::AdamW<Scalar> opt(params, o);
+  opt.exclude_from_weight_decay(gmap::nn::point_mae_no_weight_decay<Scalar>);
+  EXPECT_TRUE(opt.decays(0));
+  EXPECT_FALSE(opt.decays(1));
+  EXPECT_FALSE(opt.decays(2));
+  EXPECT_FALSE(opt.decays(3));
+  const auto before0 = blocks[0].value, before1 = blocks[1].value, before3 = blocks[3].value;
+  opt.step();  // zero gradients: only decay could act
+  EXPECT_TRUE(blocks[0].value.isApprox(before0 * Scalar(1 - 0.05)));
+  EXPECT_EQ(blocks[1].value, before1);
+  EXPECT_EQ(blocks[3].value, before3);
+  // The rule itself, on names and shapes.
+  gmap::RowMatrix<Scalar> m(2, 2);
+  auto param = [&](std::string name, std::vector<std::int64_t> shape) {
+    return gmap::nn::Parameter<Scalar>{name, {m.data(), 2, 2}, {m.data(), 2, 2}, shape, true};
+  };
+  EXPECT_FALSE(gmap::nn::point_mae_no_weight_decay(param("blocks.0.attn.qkv.weight", {2, 2})));
+  EXPECT_TRUE(gmap::nn::point_mae_no_weight_decay(param("blocks.0.attn.qkv.bias", {2, 2})));
+  EXPECT_TRUE(gmap::nn::point_mae_no_weight_decay(param("norm.weight", {4})));
+  EXPECT_TRUE(gmap::nn::point_mae_no_weight_decay(param("mask_token", {1, 1, 4})));
+  EXPECT_TRUE(gmap::nn::point_mae_no_weight_decay(param("bn.num_batches_tracked", {})));
+  EXPECT_FALSE(gmap::nn::point_mae_no_weight_decay(param("encoder.conv.weight", {2, 2, 1})));
 }
 
 TYPED_TEST(AdamWTest, MinimizesAQuadratic) {

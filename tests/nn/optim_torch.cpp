@@ -134,6 +134,40 @@ TYPED_TEST(TorchOptimTest, AdamWMatchesLibtorchStepForStep) {
   }
 }
 
+TYPED_TEST(TorchOptimTest, WeightDecayExclusionMatchesTwoLibtorchParamGroups) {
+  using Scalar = TypeParam;
+  torch::manual_seed(77);
+  const auto opts = torch::TensorOptions().dtype(torch_type<Scalar>());
+  std::vector<torch::Tensor> params = {torch::randn({6, 4}, opts), torch::randn({4}, opts)};
+  for (auto& p : params) p.set_requires_grad(true);
+  Mirror<Scalar> gm(params);  // p1 has shape (4): excluded by the Point-MAE rule
+  gmap::nn::AdamWOptions o;
+  o.lr = 1e-2;
+  o.weight_decay = 0.3;
+  gmap::nn::AdamW<Scalar> gopt(gm.params, o);
+  gopt.exclude_from_weight_decay(gmap::nn::point_mae_no_weight_decay<Scalar>);
+  std::vector<torch::optim::OptimizerParamGroup> groups;
+  groups.emplace_back(std::vector<torch::Tensor>{params[0]},
+                      std::make_unique<torch::optim::AdamWOptions>(
+                          torch::optim::AdamWOptions(o.lr).weight_decay(o.weight_decay)));
+  groups.emplace_back(std::vector<torch::Tensor>{params[1]},
+                      std::make_unique<torch::optim::AdamWOptions>(
+                          torch::optim::AdamWOptions(o.lr).weight_decay(0.0)));
+  torch::optim::AdamW topt(std::move(groups));
+  for (int t = 1; t <= 25; ++t) {
+    for (std::size_t i = 0; i < params.size(); ++i) {
+      torch::Tensor g = torch::randn(params[i].sizes(), opts);
+      params[i].mutable_grad() = g;
+      Mirror<Scalar>::copy(g, gm.grads[i]);
+    }
+    topt.step();
+    gopt.step();
+    for (std::size_t i = 0; i < params.size(); ++i)
+      ASSERT_LE(max_rel_diff(params[i], gm.values[i]), 8.0 * t * gmap::tol<Scalar>::eps())
+          << "step " << t << " parameter " << i;
+  }
+}
+
 TYPED_TEST(TorchOptimTest, ClipGradNormMatchesLibtorch) {
   using Scalar = TypeParam;
   for (double norm_type : {2.0, 1.0, 3.0, double(INFINITY)}) {

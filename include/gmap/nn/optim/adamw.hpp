@@ -80,7 +80,21 @@ class AdamW {
       state_[i].exp_avg_sq = Matrix::Zero(p.value.rows(), p.value.cols());
       if (options_.amsgrad) state_[i].max_exp_avg_sq = Matrix::Zero(p.value.rows(), p.value.cols());
     }
+    decay_.assign(parameters_.size(), 1);
   }
+
+  /// Turns weight decay off for every parameter where `exclude(parameter)` is true (the others
+  /// keep options().weight_decay), like PyTorch's second param group with weight_decay = 0.
+  /// Point-MAE and timm exclude biases, 1-D parameters and tokens: pass point_mae_no_weight_decay.
+  /// @param[in] exclude  callable `bool(const Parameter<Scalar>&)`
+  template <class Predicate>
+  void exclude_from_weight_decay(Predicate exclude) {
+    for (std::size_t i = 0; i < parameters_.size(); ++i)
+      if (exclude(parameters_[i])) decay_[i] = 0;
+  }
+
+  /// Whether parameter i (index into parameters()) receives weight decay.
+  bool decays(std::size_t i) const { return decay_.at(i) != 0; }
 
   /// One AdamW update of every trainable parameter from its current gradient (see the class
   /// documentation for the formula). Gradients are not cleared; call zero_grad().
@@ -104,7 +118,7 @@ class AdamW {
       auto m = state_[i].exp_avg.array();
       auto v = state_[i].exp_avg_sq.array();
       // PyTorch: param.mul_(1 - lr * weight_decay)
-      if (o.weight_decay != 0.0) value *= decay;
+      if (o.weight_decay != 0.0 && decay_[i]) value *= decay;
       // exp_avg.mul_(beta1).add_(grad, alpha=1 - beta1)
       m = m * beta1 + one_minus_beta1 * grad;
       // exp_avg_sq.mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
@@ -179,7 +193,21 @@ class AdamW {
   std::vector<Parameter<Scalar>> parameters_;
   AdamWOptions options_;
   std::vector<State> state_;
+  std::vector<unsigned char> decay_;  // 1: apply weight decay to parameter i
   std::int64_t steps_ = 0;
 };
+
+/// The weight-decay exclusion rule of Point-MAE's `add_weight_decay` (and, for the first two
+/// parts, timm's `param_groups_weight_decay`): parameters of rank ≤ 1 (biases, norm weights),
+/// names ending in ".bias", and names containing "token" (cls_token, mask_token) get no decay.
+/// Use with AdamW::exclude_from_weight_decay.
+template <class Scalar>
+bool point_mae_no_weight_decay(const Parameter<Scalar>& p) {
+  const std::string suffix = ".bias";
+  const bool bias = p.name == "bias" ||
+                    (p.name.size() >= suffix.size() &&
+                     p.name.compare(p.name.size() - suffix.size(), suffix.size(), suffix) == 0);
+  return bias || p.shape.size() <= 1 || p.name.find("token") != std::string::npos;
+}
 
 }  // namespace gmap::nn
