@@ -41,10 +41,10 @@ struct Tensor {
     else if (shape.size() == 2) rows = shape[0], cols = shape[1];
     else if (shape.size() == 3 && shape[2] == 1) rows = shape[0], cols = shape[1];
     else if (shape.empty()) rows = 1, cols = 1;
-    else detail::raise<runtime_error>("Tensor::matrix", "a tensor of rank ", shape.size(),
+    else gmap::detail::raise<runtime_error>("Tensor::matrix", "a tensor of rank ", shape.size(),
                                       " cannot be viewed as a matrix; expected (C), (O,I) or (O,I,1)");
     if (std::int64_t(values.size()) != rows * cols)
-      detail::raise<runtime_error>("Tensor::matrix", "holds ", values.size(),
+      gmap::detail::raise<runtime_error>("Tensor::matrix", "holds ", values.size(),
                                    " values but its shape needs ", rows * cols);
     RowMatrix<Scalar> m(rows, cols);
     for (std::int64_t i = 0; i < rows * cols; ++i) m.data()[i] = Scalar(values[std::size_t(i)]);
