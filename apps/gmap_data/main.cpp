@@ -52,9 +52,12 @@ struct CommonOptions {
 void add_common(CLI::App* app, CommonOptions& o) {
   app->add_option("--out", o.out, "output folder")->required();
   app->add_option("--states", o.states, "random joint-state configurations per instance")
+      ->capture_default_str()
       ->check(CLI::Range(1, 100000));
-  app->add_option("--points", o.points, "points per cloud")->check(CLI::Range(1L, 10000000L));
-  app->add_option("--seed", o.seed, "random seed (same seed, same bytes)");
+  app->add_option("--points", o.points, "points per cloud")
+      ->capture_default_str()
+      ->check(CLI::Range(1L, 10000000L));
+  app->add_option("--seed", o.seed, "random seed (same seed, same bytes)")->capture_default_str();
   app->add_flag("--ply", o.ply, "also write <sample>/cloud.ply coloured by part");
   app->add_flag("--no-noise", o.no_noise, "render clean depth (no sim-to-real noise)");
   app->add_flag("--quiet", o.quiet, "no progress bar");
@@ -215,7 +218,9 @@ int main(int argc, char** argv) {
   CLI::App* g = app.add_subcommand("generate", "procedurally generated objects");
   g->add_option("--categories", categories, "categories (comma separated) or 'all'")
       ->delimiter(',');
-  g->add_option("--instances", instances, "instances per category")->check(CLI::Range(1, 1000000));
+  g->add_option("--instances", instances, "instances per category")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000000));
   add_common(g, gen);
 
   CommonOptions ren;
