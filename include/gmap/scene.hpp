@@ -14,15 +14,9 @@
 #include "gmap/scene/partnet_mobility.hpp"
 #include "gmap/scene/urdf_loader.hpp"
 
-#if __has_include("gmap/scene/procedural_generator.hpp")
 #include "gmap/scene/procedural_generator.hpp"
-#endif
-#if __has_include("gmap/scene/depth_camera.hpp")
 #include "gmap/scene/depth_camera.hpp"
-#endif
-#if __has_include("gmap/scene/point_cloud_sample.hpp")
 #include "gmap/scene/point_cloud_sample.hpp"
-#endif
 #if defined(GMAP_HAS_EMBREE) && __has_include("gmap/scene/raycast_embree.hpp")
 #include "gmap/scene/raycast_embree.hpp"
 #endif
