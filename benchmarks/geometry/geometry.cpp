@@ -277,4 +277,33 @@ BENCHMARK(BM_MultiScalePatches_gmap)->Unit(benchmark::kMillisecond)->UseRealTime
 
 }  // namespace
 
+/// Grid occupancy sweep (points per cell of the bounding box), to pick the automatic default.
+void BM_Knn_grid_occupancy(benchmark::State& st) {
+  const Eigen::Index n = st.range(0), nq = st.range(1), K = st.range(2);
+  Cloud P = cabinet(n, 2);
+  Cloud Q(nq, 3);
+  if (nq <= n) {
+    auto idx = gmap::farthest_point_sampling(P, nq);
+    for (Eigen::Index j = 0; j < nq; ++j) Q.row(j) = P.row(idx(j));
+  } else {
+    Q = cabinet(nq, 5);
+  }
+  gmap::KnnWorkspace<float> ws;
+  gmap::IndexMatrix I;
+  Cloud D;
+  gmap::KnnOptions opt{gmap::KnnPolicy::grid, 1, st.range(3)};
+  gmap::knn(P, Q, K, I, D, ws, opt);
+  for (auto _ : st) {
+    gmap::knn(P, Q, K, I, D, ws, opt);
+    benchmark::DoNotOptimize(I.data());
+  }
+}
+BENCHMARK(BM_Knn_grid_occupancy)
+    ->ArgNames({"N", "Q", "K", "occ"})
+    ->ArgsProduct({{8192}, {512}, {32}, {2, 4, 8, 16, 32, 64}})
+    ->ArgsProduct({{65536}, {2048}, {16}, {2, 4, 8, 16, 32}})
+    ->ArgsProduct({{512}, {8192}, {3}, {1, 2, 4, 8}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
 BENCHMARK_MAIN();

@@ -30,6 +30,9 @@ struct KnnOptions {
   KnnPolicy policy = KnnPolicy::automatic;  ///< search policy; the result never depends on it
   /// Threads over queries: 0 chooses automatically (the pool's threads for large problems).
   unsigned threads = 0;
+  /// Grid policy: target points per cell of the bounding box (0: automatic, 4, the best of a
+  /// sweep over 2–64 in bench_geometry for K = 3, 16, 32). Only speed depends on it.
+  Eigen::Index grid_occupancy = 0;
 };
 
 /// The K nearest rows of P for every query row of Q.
@@ -356,7 +359,8 @@ void knn(const Eigen::MatrixBase<DerivedP>& P, const Eigen::MatrixBase<DerivedQ>
   if (brute)
     detail::knn_load_soa<Scalar>(ws, P);
   else
-    detail::knn_grid_build<Scalar>(ws, P, std::clamp<Eigen::Index>(K / 2, 2, 16));
+    detail::knn_grid_build<Scalar>(
+        ws, P, options.grid_occupancy > 0 ? options.grid_occupancy : Eigen::Index(4));
 
   ThreadPool::global().run(
       std::ptrdiff_t(nq),
