@@ -1,193 +1,401 @@
-// gmap-demo: the interim GMAP demo (issue 2). Until the full pipeline exists it runs the
-// front end of GMAP's MSFE/PFE on one cloud: normalize (eq. 1), patch at the paper's three
-// scales (eq. 2), propagate features from the centres back to every point (PointNet++), print a
-// summary with timings, and write the patch centres, coloured by scale, to out/patch_centers.ply.
+// gmap-demo: GMAP end to end on one articulated object, from a depth image to a collision-checked
+// gripper trajectory (paper, Figure 2 and "Trajectory Planning", eq. 18–19).
 //
-// Usage: gmap-demo [--input cloud.ply] [--points N] [--out DIR] [--seed S]
-//   no --input: data/sample/*.ply if shipped, else a synthetic cabinet-like cloud of N points.
+//   1. a procedurally generated object (default: storage furniture, seed 7) is posed at a random
+//      joint state and seen by a virtual D435-like depth camera (Embree ray casting, depth noise);
+//   2. the cloud is normalized (eq. 1) and cut into the paper's three patch scales (eq. 2:
+//      FPS + KNN, each scale on the previous scale's centres); features of the coarsest patches
+//      are propagated back to every point (PointNet++ 3-NN interpolation, the PFE step);
+//   3. the command ("open the left door to 80%" by default) is parsed and names a part;
+//   4. perception of that part — its segmentation and joint (type ρ, axis o, position u, state s,
+//      range L) — comes from the renderer's ground truth: no trained GMAP model ships yet, and the
+//      demo says so in its output rather than pretending;
+//   5. contact candidates on the part are scored (leverage about the axis for a hinge, front-most
+//      for a drawer: a geometric stand-in for Afford-Net's action score), the gripper approaches
+//      against the estimated surface normal, and the best candidate whose approach and articulated
+//      motion are collision-free against the static points (FCL octree) is kept;
+//   6. the plan (approach, articulate from s to s', retreat; time-scaled) is printed and written.
+//
+// Output: out/gmap_demo.ply (cloud coloured by part, the joint axis, the gripper path) and
+// out/gmap_demo_plan.csv (t, phase, s, x, y, z, qw, qx, qy, qz in the camera frame).
+// Usage: gmap-demo [--category NAME] [--seed S] [--command TEXT] [--points N] [--out DIR]
+#include <Eigen/Geometry>
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <exception>
 #include <filesystem>
-#include <random>
+#include <fstream>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "gmap/collision.hpp"
 #include "gmap/geometry.hpp"
 #include "gmap/io/ply.hpp"
+#include "gmap/kinematics.hpp"
+#include "gmap/scene.hpp"
+#include "gmap/scene/raycast_embree.hpp"
 
 namespace {
 
-using Cloud = gmap::RowMatrix<float>;
-
-/// A cabinet: the faces of a 0.8 × 0.6 × 1.6 box, two shelves and a door ajar, as a scan sees.
-Cloud cabinet(Eigen::Index n, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> u(-1.f, 1.f);
-  std::uniform_int_distribution<int> part(0, 8);
-  const float hx = 0.4f, hy = 0.3f, hz = 0.8f;
-  Cloud P(n, 3);
-  for (Eigen::Index i = 0; i < n; ++i) {
-    const int f = part(rng);
-    float x = u(rng) * hx, y = u(rng) * hy, z = u(rng) * hz;
-    switch (f) {
-      case 0:
-        x = -hx;
-        break;
-      case 1:
-        x = hx;
-        break;
-      case 2:
-        y = -hy;
-        break;  // back
-      case 3:
-        z = -hz;
-        break;
-      case 4:
-        z = hz;
-        break;
-      case 5:
-        z = -0.27f;
-        break;  // shelves
-      case 6:
-        z = 0.27f;
-        break;
-      default: {  // the door, hinged at x = -hx, y = +hy, opened by 30°
-        const float t = (u(rng) + 1.f) * hx, a = 0.5236f;
-        x = -hx + t * std::cos(a);
-        y = hy + t * std::sin(a);
-      }
-    }
-    P.row(i) << x, y, z;
-  }
-  return P;
-}
+using Iso3 = Eigen::Isometry3d;
+using Vec3 = Eigen::Vector3d;
+using Points = gmap::RowMatrix<double>;
+using Sample = gmap::scene::PointCloudSample<double>;
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+struct Args {
+  std::string category = "storage_furniture";
+  unsigned long seed = 7;
+  std::string command = "open the left door to 80%";
+  Eigen::Index points = 8192;
+  std::string out = "out";
+};
+
+Args parse_args(int argc, char** argv) {
+  Args a;
+  for (int i = 1; i < argc; ++i) {
+    const std::string k = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw gmap::invalid_argument("[gmap] gmap-demo: " + k + " needs a value");
+      return argv[++i];
+    };
+    if (k == "--category")
+      a.category = value();
+    else if (k == "--seed")
+      a.seed = std::stoul(value());
+    else if (k == "--command")
+      a.command = value();
+    else if (k == "--points")
+      a.points = std::stol(value());
+    else if (k == "--out")
+      a.out = value();
+    else if (k == "--help" || k == "-h") {
+      std::printf(
+          "usage: gmap-demo [--category storage_furniture|microwave|oven|dishwasher|refrigerator|"
+          "safe|table|washing_machine] [--seed S] [--command TEXT] [--points N] [--out DIR]\n");
+      std::exit(0);
+    } else {
+      throw gmap::invalid_argument("[gmap] gmap-demo: unknown option '" + k + "'; see --help");
+    }
+  }
+  return a;
+}
+
+/// Centroid of the points with seg label `label`.
+Vec3 centroid(const Sample& s, int label) {
+  Vec3 c = Vec3::Zero();
+  int n = 0;
+  for (Eigen::Index i = 0; i < s.points.rows(); ++i)
+    if (s.seg_label[std::size_t(i)] == label) c += s.points.row(i).transpose(), ++n;
+  return n ? Vec3(c / n) : c;
+}
+
+int visible_points(const Sample& s, int label) {
+  return int(std::count(s.seg_label.begin(), s.seg_label.end(), label));
+}
+
+bool is_kind(const gmap::scene::JointGroundTruth<double>& g, gmap::PartKind kind) {
+  const bool door =
+      g.semantic.find("door") != std::string::npos || g.params.type == gmap::JointType::revolute;
+  const bool drawer =
+      g.semantic.find("drawer") != std::string::npos || g.params.type == gmap::JointType::prismatic;
+  switch (kind) {
+    case gmap::PartKind::door:
+      return door && g.params.type == gmap::JointType::revolute;
+    case gmap::PartKind::drawer:
+      return drawer && g.params.type == gmap::JointType::prismatic;
+    default:
+      return true;
+  }
+}
+
+/// The part index (into sample.parts) the command names, among parts with enough visible points.
+/// Parts are ordered left to right (camera x), then top to bottom (camera y), for "door 2";
+/// "left"/"right"/"top"/"bottom" pick the extreme one.
+std::size_t select_part(const Sample& s, const gmap::Command& cmd) {
+  struct Item {
+    std::size_t part;
+    Vec3 c;
+  };
+  std::vector<Item> items;
+  for (std::size_t k = 0; k < s.parts.size(); ++k) {
+    const int label = int(k) + 1;
+    if (visible_points(s, label) < 50) continue;
+    if (cmd.part.kind == gmap::PartKind::door || cmd.part.kind == gmap::PartKind::drawer)
+      if (!is_kind(s.parts[k], cmd.part.kind)) continue;
+    items.push_back({k, centroid(s, label)});
+  }
+  if (items.empty())
+    throw gmap::runtime_error(
+        "[gmap] gmap-demo: no visible part matches the command; try another --seed, --category "
+        "or a command naming another kind of part");
+  std::stable_sort(items.begin(), items.end(), [](const Item& a, const Item& b) {
+    if (std::abs(a.c.x() - b.c.x()) > 0.05) return a.c.x() < b.c.x();
+    return a.c.y() < b.c.y();
+  });
+  using gmap::PartSide;
+  auto pick = [&](auto better) {
+    return std::min_element(items.begin(), items.end(), better)->part;
+  };
+  switch (cmd.part.side) {
+    case PartSide::left:
+      return pick([](auto& a, auto& b) { return a.c.x() < b.c.x(); });
+    case PartSide::right:
+      return pick([](auto& a, auto& b) { return a.c.x() > b.c.x(); });
+    case PartSide::top:
+      return pick([](auto& a, auto& b) { return a.c.y() < b.c.y(); });
+    case PartSide::bottom:
+      return pick([](auto& a, auto& b) { return a.c.y() > b.c.y(); });
+    default:
+      break;
+  }
+  if (cmd.part.index >= 1) {
+    if (std::size_t(cmd.part.index) > items.size())
+      throw gmap::runtime_error("[gmap] gmap-demo: the command names part " +
+                                std::to_string(cmd.part.index) + " but only " +
+                                std::to_string(items.size()) + " such parts are visible");
+    return items[std::size_t(cmd.part.index) - 1].part;
+  }
+  return items.front().part;
+}
+
+/// A gripper pose at p approaching along −n (into the surface), fingers closing across `along`.
+Iso3 grasp_pose(const Vec3& p, const Vec3& n, const Vec3& along) {
+  const Vec3 z = -n.normalized();
+  Vec3 y = z.cross(along);
+  if (y.norm() < 1e-6) y = z.unitOrthogonal();
+  y.normalize();
+  const Vec3 x = y.cross(z);
+  Iso3 T = Iso3::Identity();
+  T.linear() << x, y, z;
+  T.translation() = p;
+  return T;
+}
+
+const char* phase_name(gmap::PlanPhase p) {
+  switch (p) {
+    case gmap::PlanPhase::approach:
+      return "approach";
+    case gmap::PlanPhase::articulate:
+      return "articulate";
+    default:
+      return "retreat";
+  }
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   try {
-    std::string input, out_dir = "out";
-    Eigen::Index n_points = 8192;
-    unsigned seed = 1;
-    for (int i = 1; i < argc; ++i) {
-      const std::string a = argv[i];
-      auto value = [&]() -> std::string {
-        if (i + 1 >= argc) throw std::runtime_error("missing value after " + a);
-        return argv[++i];
-      };
-      if (a == "--input")
-        input = value();
-      else if (a == "--points")
-        n_points = std::stol(value());
-      else if (a == "--out")
-        out_dir = value();
-      else if (a == "--seed")
-        seed = unsigned(std::stoul(value()));
-      else if (a == "--help" || a == "-h") {
-        std::printf("usage: gmap-demo [--input cloud.ply] [--points N] [--out DIR] [--seed S]\n");
-        return 0;
+    const Args args = parse_args(argc, argv);
+    const auto t_start = std::chrono::steady_clock::now();
+    std::printf("gmap demo — GMAP (Zeng et al., AAAI 2025) on one articulated object\n\n");
+
+    // 1. Object, joint state and depth camera.
+    const auto category = gmap::scene::parse_category(args.category);
+    const auto obj = gmap::scene::generate_object<double>(category, args.seed);
+    Eigen::VectorXd s0 = Eigen::VectorXd::Zero(Eigen::Index(obj.joints.size()));
+    for (std::size_t j = 0; j < obj.joints.size(); ++j)
+      if (gmap::scene::is_movable(obj.joints[j].type)) s0[Eigen::Index(j)] = 0.1;  // ajar
+    const Eigen::VectorXd q = gmap::scene::joint_positions_from_states(obj, s0);
+    const auto T_object_link = gmap::scene::forward_kinematics(obj, q);
+    const auto [center, radius] = gmap::scene::bounding_sphere(obj, T_object_link);
+    gmap::scene::ViewpointRange<double> view;
+    view.azimuth_max = 0.35;  // a view from the front, as a robot facing the object has
+    view.elevation_max = 0.5;
+    const Iso3 T_camera_object =
+        gmap::scene::random_viewpoint<double>(center, radius, args.seed, view);
+    gmap::scene::EmbreeRaycaster raycaster;
+    gmap::scene::PinholeCamera<double> camera;
+    gmap::scene::DepthNoise<double> noise;
+    gmap::scene::DepthImage image;
+    Sample sample;
+    auto t0 = std::chrono::steady_clock::now();
+    gmap::scene::render_point_cloud(raycaster, obj, q, T_camera_object, camera, noise, args.points,
+                                    args.seed, image, sample);
+    std::printf("[1] object  %s (%s, seed %lu): %zu links, %zu movable parts\n", obj.name.c_str(),
+                obj.category.c_str(), args.seed, obj.links.size(), sample.parts.size());
+    std::printf("    camera  %dx%d D435-like, %ld valid pixels -> %ld points (%.1f ms)\n",
+                camera.width, camera.height, long(sample.valid_pixels), long(sample.points.rows()),
+                ms_since(t0));
+
+    // 2. GMAP's geometric front end: eq. 1, eq. 2 and the PFE propagation.
+    t0 = std::chrono::steady_clock::now();
+    const auto normalized = gmap::normalize(sample.points);
+    const auto patches =
+        gmap::multi_scale_patches(normalized.points, {{512, 32}, {256, 8}, {64, 8}});
+    const auto& coarse = patches.scales.back().centers;
+    const Points features = gmap::feature_propagation(normalized.points, coarse, Points(coarse), 3);
+    std::printf("[2] normalize: centre (%.3f %.3f %.3f) m, radius %.3f m\n", normalized.center.x(),
+                normalized.center.y(), normalized.center.z(), normalized.scale);
+    for (std::size_t i = 0; i < patches.scales.size(); ++i)
+      std::printf("    scale %zu: %ld patches x %ld neighbours\n", i + 1,
+                  long(patches.scales[i].centers.rows()), long(patches.scales[i].neighbors.cols()));
+    std::printf("    propagated %ld x %ld features back to every point (%.1f ms)\n",
+                long(features.rows()), long(features.cols()), ms_since(t0));
+
+    // 3. Command → part.
+    const gmap::Command cmd = gmap::Command::parse(args.command);
+    const std::size_t k = select_part(sample, cmd);
+    const int label = int(k) + 1;
+    const auto& part = sample.parts[k];
+    gmap::Joint<double> joint = part.params;
+    const double s_target = cmd.apply(joint.state);
+    std::printf("[3] command \"%s\" -> part %d '%s' (%s), s = %.2f -> s' = %.2f\n",
+                args.command.c_str(), label, part.semantic.c_str(), part.name.c_str(), joint.state,
+                s_target);
+    std::printf(
+        "[4] perception: ground truth from the renderer (no trained GMAP model ships yet)\n");
+    std::printf("    joint %s, o = (%.3f %.3f %.3f), u = (%.3f %.3f %.3f), L = %.3f %s\n",
+                joint.type == gmap::JointType::revolute ? "revolute" : "prismatic", joint.axis.x(),
+                joint.axis.y(), joint.axis.z(), joint.origin.x(), joint.origin.y(),
+                joint.origin.z(), joint.range,
+                joint.type == gmap::JointType::revolute ? "rad" : "m");
+
+    // 5. Contact candidates, collision-checked against the static points.
+    t0 = std::chrono::steady_clock::now();
+    std::vector<Eigen::Index> part_rows;
+    for (Eigen::Index i = 0; i < sample.points.rows(); ++i)
+      if (sample.seg_label[std::size_t(i)] == label) part_rows.push_back(i);
+    Points P_part(Eigen::Index(part_rows.size()), 3);
+    for (Eigen::Index r = 0; r < P_part.rows(); ++r)
+      P_part.row(r) = sample.points.row(part_rows[std::size_t(r)]);
+    const Vec3 c_part = P_part.colwise().mean().transpose();
+    std::vector<double> leverage(std::size_t(P_part.rows()));
+    for (Eigen::Index r = 0; r < P_part.rows(); ++r) {
+      const Vec3 p = P_part.row(r).transpose();
+      if (joint.type == gmap::JointType::revolute) {
+        const Vec3 d = p - joint.origin;
+        leverage[std::size_t(r)] = (d - d.dot(joint.axis) * joint.axis).norm();
       } else {
-        throw std::runtime_error("unknown argument " + a + " (try --help)");
+        const Vec3 d = p - c_part;
+        leverage[std::size_t(r)] =
+            d.dot(joint.axis) - 0.5 * (d - d.dot(joint.axis) * joint.axis).norm();
       }
     }
-    if (input.empty()) {
-      const std::filesystem::path sample = std::filesystem::path(GMAP_SOURCE_DIR) / "data/sample";
-      if (std::filesystem::is_directory(sample))
-        for (const auto& e : std::filesystem::directory_iterator(sample))
-          if (e.path().extension() == ".ply" && n_points == 8192) {
-            input = e.path().string();
-            break;
-          }
+    std::vector<Eigen::Index> order(std::size_t(P_part.rows()));
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = Eigen::Index(i);
+    std::sort(order.begin(), order.end(),
+              [&](auto a, auto b) { return leverage[std::size_t(a)] > leverage[std::size_t(b)]; });
+    const Vec3 viewpoint = Vec3::Zero();  // the camera centre
+    const Vec3 across = joint.type == gmap::JointType::revolute ? joint.axis : Vec3(0, 1, 0);
+    gmap::PlanOptions<double> plan_options;
+    std::vector<gmap::ContactCandidate<double>> candidates;
+    std::vector<double> scores;
+    std::vector<gmap::Plan<double>> plans;
+    const std::size_t n_candidates = std::min<std::size_t>(24, order.size());
+    for (std::size_t c = 0; c < n_candidates; ++c) {
+      const Eigen::Index r = order[c * order.size() / (4 * n_candidates)];  // top quarter, spread
+      const Vec3 p = P_part.row(r).transpose();
+      const Vec3 n = gmap::estimate_normal(P_part, p, 16, viewpoint);
+      gmap::ContactCandidate<double> cand;
+      cand.T_world_gripper = grasp_pose(p, n, across);
+      plans.push_back(gmap::plan_articulation(joint, s_target, cand.T_world_gripper, plan_options));
+      for (const auto& w : plans.back().waypoints)
+        if (w.phase != gmap::PlanPhase::approach) cand.motion.push_back(w.T_world_ee.isometry());
+      candidates.push_back(std::move(cand));
+      scores.push_back(leverage[std::size_t(r)]);
     }
-
-    Cloud X;
-    std::string source;
-    auto t0 = std::chrono::steady_clock::now();
-    if (!input.empty()) {
-      X = gmap::io::read_ply<float>(input).points;
-      source = input;
-    } else {
-      X = cabinet(n_points, seed);
-      source = "synthetic cabinet (seed " + std::to_string(seed) + ")";
-    }
-    const double t_load = ms_since(t0);
-    std::printf("gmap-demo: %ld points from %s\n", long(X.rows()), source.c_str());
-
-    // The paper's scales, shrunk proportionally when the cloud is small.
-    std::vector<gmap::PatchScale> scales{{512, 32}, {256, 8}, {64, 8}};
-    if (X.rows() < 512) {
-      scales = {{std::max<Eigen::Index>(1, X.rows() / 2), std::min<Eigen::Index>(32, X.rows())}};
-      std::printf("  (small cloud: using one scale of %ld centres)\n", long(scales[0].centers));
-    }
-
-    t0 = std::chrono::steady_clock::now();
-    auto norm = gmap::normalize(X);
-    const double t_norm = ms_since(t0);
-
-    gmap::MultiScalePatches<float> ms;
-    gmap::PatchWorkspace<float> ws;
-    // Each kernel runs twice: the first call allocates its workspace and touches fresh pages,
-    // the second is the steady state (no allocation) that a streaming pipeline sees.
-    t0 = std::chrono::steady_clock::now();
-    gmap::multi_scale_patches(norm.points, scales, ms, ws);
-    const double t_patch_first = ms_since(t0);
-    t0 = std::chrono::steady_clock::now();
-    gmap::multi_scale_patches(norm.points, scales, ms, ws);
-    const double t_patch = ms_since(t0);
-
-    // Random 384-channel "tokens" on the first-scale centres, propagated back to every point.
-    Cloud tokens = Cloud::Random(ms.scales[0].centers.rows(), 384);
-    gmap::FeaturePropagationWorkspace<float> fws;
-    Cloud F;
-    t0 = std::chrono::steady_clock::now();
-    gmap::feature_propagation(norm.points, ms.scales[0].centers, tokens, F, 3, fws);
-    const double t_prop_first = ms_since(t0);
-    t0 = std::chrono::steady_clock::now();
-    gmap::feature_propagation(norm.points, ms.scales[0].centers, tokens, F, 3, fws);
-    const double t_prop = ms_since(t0);
-
-    std::printf("  normalize (eq. 1): centre (%.3f, %.3f, %.3f), scale %.4f   %.3f ms\n",
-                norm.center(0), norm.center(1), norm.center(2), norm.scale, t_norm);
-    for (std::size_t i = 0; i < ms.scales.size(); ++i) {
-      const auto& L = ms.scales[i];
-      const float r = std::sqrt(L.squared_distances.col(L.squared_distances.cols() - 1).maxCoeff());
-      std::printf("  scale %zu (eq. 2): %4ld centres x %2ld neighbours, max patch radius %.4f\n",
-                  i + 1, long(L.centers.rows()), long(L.neighbors.cols()), r);
-    }
-    std::printf("  patching, all scales: %.3f ms (first call %.3f ms)\n", t_patch, t_patch_first);
+    Eigen::VectorXi moving(Eigen::Index(sample.seg_label.size()));
+    for (Eigen::Index i = 0; i < moving.size(); ++i)
+      moving[i] = sample.seg_label[std::size_t(i)] == label;
+    const gmap::StaticScene<double> scene(sample.points, moving);
+    const gmap::Gripper<double> gripper;
+    gmap::SelectContactOptions<double> select_options;
+    select_options.approach_distance = plan_options.approach_distance;
+    const auto chosen = gmap::select_contact(candidates, scores, scene, gripper, select_options);
     std::printf(
-        "  feature propagation: %ld x %ld features from %ld centres   %.3f ms (first call %.3f "
-        "ms)\n",
-        long(F.rows()), long(F.cols()), long(tokens.rows()), t_prop, t_prop_first);
-
-    // Patch centres in the input frame, coloured by scale (red, green, blue).
-    Eigen::Index total = 0;
-    for (const auto& L : ms.scales) total += L.centers.rows();
-    Cloud C(total, 3);
-    gmap::io::ColorMatrix colors(total, 3);
-    const std::uint8_t palette[3][3] = {{230, 60, 50}, {60, 190, 80}, {50, 110, 230}};
-    Eigen::Index row = 0;
-    for (std::size_t i = 0; i < ms.scales.size(); ++i) {
-      const auto& L = ms.scales[i];
-      C.middleRows(row, L.centers.rows()) = norm.to_input(L.centers);
-      for (Eigen::Index j = 0; j < L.centers.rows(); ++j)
-        for (int c = 0; c < 3; ++c) colors(row + j, c) = palette[i % 3][c];
-      row += L.centers.rows();
+        "[5] contacts: %zu candidates on %ld part points, FCL octree of the static points\n",
+        candidates.size(), long(P_part.rows()));
+    if (!chosen) {
+      std::printf("    no collision-free contact: the command cannot be executed safely\n");
+      return 2;
     }
-    std::filesystem::create_directories(out_dir);
-    const std::string path = (std::filesystem::path(out_dir) / "patch_centers.ply").string();
-    gmap::io::write_ply(path, C, colors);
-    std::printf("  wrote %ld patch centres to %s (load %.2f ms)\n", long(total), path.c_str(),
-                t_load);
-    return 0;
+    const auto& plan = plans[*chosen];
+    const Vec3 p_contact = candidates[*chosen].T_world_gripper.translation();
+    const auto mode = gmap::push_or_pull(joint, s_target, P_part, p_contact, 16, viewpoint);
+    std::vector<Iso3> poses;
+    std::vector<double> times;
+    for (const auto& w : plan.waypoints)
+      poses.push_back(w.T_world_ee.isometry()), times.push_back(w.time);
+    gmap::PlanCheckOptions<double> check_options;
+    const auto check = gmap::check_plan(scene, gripper, poses, times, check_options);
+    std::printf("    chose candidate %zu (score %.3f) at (%.3f %.3f %.3f): %s (%.1f ms)\n", *chosen,
+                scores[*chosen], p_contact.x(), p_contact.y(), p_contact.z(),
+                mode == gmap::ContactMode::pull ? "pull" : "push", ms_since(t0));
+
+    // 6. The plan.
+    std::printf(
+        "[6] plan: %zu waypoints (%zu approach, %zu articulate, %zu retreat), %.2f s, "
+        "displacement %.3f %s\n",
+        plan.waypoints.size(), plan.count(gmap::PlanPhase::approach),
+        plan.count(gmap::PlanPhase::articulate), plan.count(gmap::PlanPhase::retreat),
+        plan.duration(), plan.displacement, plan.type == gmap::JointType::revolute ? "rad" : "m");
+    std::printf("    collision check: %s, minimum clearance %.3f m\n",
+                check.collision_free ? "collision-free" : "COLLIDES", check.min_clearance);
+    std::printf("    %8s %-10s %5s %8s %8s %8s\n", "t [s]", "phase", "s", "x", "y", "z");
+    const std::size_t stride = std::max<std::size_t>(1, plan.waypoints.size() / 12);
+    for (std::size_t i = 0; i < plan.waypoints.size(); i += stride) {
+      const auto& w = plan.waypoints[i];
+      const Vec3 t = w.T_world_ee.translation();
+      std::printf("    %8.3f %-10s %5.2f %8.3f %8.3f %8.3f\n", w.time, phase_name(w.phase), w.state,
+                  t.x(), t.y(), t.z());
+    }
+
+    // Files: the cloud by part, the axis and the gripper path; the plan as CSV.
+    std::filesystem::create_directories(args.out);
+    const Eigen::Index n_axis = 100, n_path = Eigen::Index(plan.waypoints.size());
+    Points P(sample.points.rows() + n_axis + n_path, 3);
+    Eigen::Matrix<unsigned char, Eigen::Dynamic, 3, Eigen::RowMajor> C(P.rows(), 3);
+    for (Eigen::Index i = 0; i < sample.points.rows(); ++i) {
+      P.row(i) = sample.points.row(i);
+      const int l = sample.seg_label[std::size_t(i)];
+      if (l == label)
+        C.row(i) << 230, 120, 30;
+      else if (l > 0)
+        C.row(i) << 90, 160, 220;
+      else
+        C.row(i) << 170, 170, 170;
+    }
+    const Vec3 a0 = joint.type == gmap::JointType::revolute ? joint.origin : c_part;
+    for (Eigen::Index i = 0; i < n_axis; ++i) {
+      const double t = (double(i) / double(n_axis - 1) - 0.5) * 2.0 * radius;
+      P.row(sample.points.rows() + i) = (a0 + t * joint.axis).transpose();
+      C.row(sample.points.rows() + i) << 220, 30, 30;
+    }
+    for (Eigen::Index i = 0; i < n_path; ++i) {
+      P.row(sample.points.rows() + n_axis + i) =
+          plan.waypoints[std::size_t(i)].T_world_ee.translation().transpose();
+      C.row(sample.points.rows() + n_axis + i) << 30, 200, 60;
+    }
+    const std::string ply = args.out + "/gmap_demo.ply";
+    gmap::io::write_ply(ply, P, C);
+    const std::string csv = args.out + "/gmap_demo_plan.csv";
+    {
+      std::ofstream f(csv + ".tmp");
+      f << "t,phase,s,x,y,z,qw,qx,qy,qz\n";
+      for (const auto& w : plan.waypoints) {
+        const Eigen::Quaterniond qr(w.T_world_ee.rotation());
+        const Vec3 t = w.T_world_ee.translation();
+        f << w.time << ',' << phase_name(w.phase) << ',' << w.state << ',' << t.x() << ',' << t.y()
+          << ',' << t.z() << ',' << qr.w() << ',' << qr.x() << ',' << qr.y() << ',' << qr.z()
+          << '\n';
+      }
+      if (!f) throw gmap::runtime_error("[gmap] gmap-demo: cannot write " + csv + "; check --out");
+    }
+    std::filesystem::rename(csv + ".tmp", csv);
+    std::printf("\nwrote %s (cloud by part, axis in red, gripper path in green) and %s\n",
+                ply.c_str(), csv.c_str());
+    std::printf("total %.1f ms\n", ms_since(t_start));
+    return check.collision_free ? 0 : 3;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "gmap-demo: %s\n", e.what());
+    std::fprintf(stderr, "%s\n", e.what());
     return 1;
   }
 }
