@@ -311,7 +311,9 @@ TYPED_TEST(PlanCheckTest, OctreeAndBoxBvhAgree) {
     const bool a = co.collide(pose), b = cb.collide(pose);
     EXPECT_EQ(a, b) << "trial " << trial;
     (a ? hits : misses)++;
-    if (!a && !b) EXPECT_NEAR(double(co.distance(pose)), double(cb.distance(pose)), T::atol());
+    if (!a && !b) {
+      EXPECT_NEAR(double(co.distance(pose)), double(cb.distance(pose)), T::atol());
+    }
   }
   EXPECT_GT(hits, 3);
   EXPECT_GT(misses, 3);
@@ -345,9 +347,45 @@ TYPED_TEST(PlanCheckTest, TwoThreadsGiveTheSameAnswer) {
     EXPECT_EQ(a.collision_free, b.collision_free);
     EXPECT_EQ(a.collision_free, end_x < 0.2);
     EXPECT_EQ(a.first_collision_segment, b.first_collision_segment);
-    if (!a.collision_free) EXPECT_EQ(a.first_collision_time, b.first_collision_time);
+    if (!a.collision_free) {
+      EXPECT_EQ(a.first_collision_time, b.first_collision_time);
+    }
     EXPECT_NEAR(double(a.min_clearance), double(b.min_clearance), T::atol());
   }
+}
+
+TYPED_TEST(PlanCheckTest, OptionsChangeWhatIsComputed) {
+  using S = TypeParam;
+  using T = TestFixture;
+  gmap::Gripper<S> g;
+  const gmap::StaticScene<S> scene(T::wall());
+  // Through the wall and back: two crossings on segments 0 and 1.
+  const std::vector<typename T::Iso3> plan{T::at(-0.3, 0, 0), T::at(0.5, 0, 0), T::at(-0.3, 0, 0)};
+  gmap::PlanCheckOptions<S> all;
+  all.stop_at_first_collision = false;
+  const auto every = gmap::check_plan(scene, g, plan, {S(0), S(1), S(2)}, all);
+  const auto first = gmap::check_plan(scene, g, plan, {S(0), S(1), S(2)});
+  EXPECT_FALSE(every.collision_free);
+  EXPECT_EQ(every.first_collision_segment, 0);
+  EXPECT_EQ(every.first_collision_time, first.first_collision_time);
+  EXPECT_GT(every.queries, first.queries);  // it went on to check segment 1
+  // Without the clearance pass: no distance, no bound.
+  gmap::PlanCheckOptions<S> fast;
+  fast.clearance = false;
+  const std::vector<typename T::Iso3> away{T::at(-0.3, 0, 0), T::at(-0.2, 0.1, 0)};
+  const auto r = gmap::check_plan(scene, g, away, {S(0), S(1)}, fast);
+  EXPECT_TRUE(r.collision_free);
+  EXPECT_TRUE(std::isinf(r.min_clearance));
+  EXPECT_TRUE(std::isnan(r.clearance_lower_bound));
+  // A single waypoint, and threads = 0 (the whole pool).
+  gmap::PlanCheckOptions<S> pool;
+  pool.threads = 0;
+  pool.clearance_cap = S(1);
+  const auto one = gmap::check_plan(scene, g, {T::at(0.0, 0, 0)}, {S(0)}, pool);
+  EXPECT_TRUE(one.collision_free);
+  EXPECT_NEAR(double(one.min_clearance),
+              gmap_test::naive_distance(g, T::at(0.0, 0, 0), T::wall_box()), T::atol());
+  EXPECT_FALSE(gmap::check_plan(scene, g, {T::at(0.21, 0, 0)}, {S(0)}, pool).collision_free);
 }
 
 TYPED_TEST(PlanCheckTest, BadInputThrows) {

@@ -7,9 +7,11 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <memory>
+#include <type_traits>
 
 #include "gmap/core/error.hpp"
 
@@ -91,7 +93,6 @@ class Gripper {
     poses_[2].translation() = Vec3(Scalar(0), -y, Scalar(0));
     radius_ = Scalar(0);
     for (int i = 0; i < parts; ++i) {
-      using std::sqrt;
       // Farthest corner of box i from the origin of G: |centre| + half diagonal bounds it.
       const Vec3 half = size(i) / Scalar(2);
       radius_ = std::max(radius_, (poses_[i].translation().cwiseAbs() + half).norm());

@@ -22,9 +22,9 @@ namespace gmap {
 
 /// How the static scene is represented in FCL.
 enum class SceneRepresentation {
-  /// fcl::OcTree over an octomap::OcTree whose occupied leaves are the voxels (the default: it
-  /// builds about 10× faster than the BVH and answers queries about as fast, see
-  /// benchmarks/collision/README.md).
+  /// fcl::OcTree over an octomap::OcTree whose occupied leaves are the voxels (the default: on
+  /// 8192 points it builds ~200× faster than the BVH, 2 ms vs 0.5 s, and checks a plan ~3×
+  /// faster; see benchmarks/collision/README.md).
   octree,
   /// fcl::BVHModel<OBBRSS> of the voxels' cubes (12 triangles each).
   box_bvh,
