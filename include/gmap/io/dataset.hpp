@@ -13,8 +13,6 @@
 #include <charconv>
 #include <cmath>
 #include <cstdint>
-#include <cstdio>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -26,6 +24,7 @@
 #include <vector>
 
 #include "gmap/core/error.hpp"
+#include "gmap/io/detail/json.hpp"
 #include "gmap/io/npy.hpp"
 #include "gmap/kinematics/joint.hpp"
 
@@ -82,203 +81,13 @@ struct SampleRecord {
 
 namespace detail {
 
-/// A minimal JSON value for joint_params.json (objects, arrays, numbers, strings, bools, null).
-struct JsonValue {
-  enum Kind { null, boolean, number, string, array, object } kind = null;
-  bool b = false;
-  double num = 0;
-  std::string str;
-  std::vector<JsonValue> items;
-  std::vector<std::pair<std::string, JsonValue>> members;
-
-  const JsonValue* find(const std::string& key) const {
-    for (const auto& [k, v] : members)
-      if (k == key) return &v;
-    return nullptr;
-  }
-};
-
-class JsonParser {
- public:
-  JsonParser(const std::string& text, std::string where) : s_(text), where_(std::move(where)) {}
-  JsonValue parse() {
-    JsonValue v = value(0);
-    ws();
-    if (i_ != s_.size()) fail("trailing characters");
-    return v;
-  }
-
- private:
-  [[noreturn]] void fail(const char* what) {
-    gmap::detail::raise<runtime_error>("read_sample", "'", where_, "' is not valid JSON: ", what,
-                                       " at byte ", i_, "; rewrite the sample with gmap-data");
-  }
-  void ws() {
-    while (i_ < s_.size() && (s_[i_] == ' ' || s_[i_] == '\n' || s_[i_] == '\t' || s_[i_] == '\r'))
-      ++i_;
-  }
-  bool lit(const char* w) {
-    const std::size_t n = std::strlen(w);
-    if (s_.compare(i_, n, w) == 0) {
-      i_ += n;
-      return true;
-    }
-    return false;
-  }
-  std::string string_body() {
-    if (i_ >= s_.size() || s_[i_] != '"') fail("expected a string");
-    ++i_;
-    std::string out;
-    while (true) {
-      if (i_ >= s_.size()) fail("unterminated string");
-      const char c = s_[i_++];
-      if (c == '"') break;
-      if (c == '\\') {
-        if (i_ >= s_.size()) fail("unterminated escape");
-        const char e = s_[i_++];
-        switch (e) {
-          case '"':
-            out += '"';
-            break;
-          case '\\':
-            out += '\\';
-            break;
-          case '/':
-            out += '/';
-            break;
-          case 'n':
-            out += '\n';
-            break;
-          case 't':
-            out += '\t';
-            break;
-          case 'r':
-            out += '\r';
-            break;
-          case 'b':
-            out += '\b';
-            break;
-          case 'f':
-            out += '\f';
-            break;
-          case 'u': {
-            if (i_ + 4 > s_.size()) fail("bad \\u escape");
-            const unsigned cp = unsigned(std::stoul(s_.substr(i_, 4), nullptr, 16));
-            i_ += 4;
-            if (cp < 0x80)
-              out += char(cp);
-            else if (cp < 0x800)
-              out += char(0xC0 | (cp >> 6)), out += char(0x80 | (cp & 0x3F));
-            else
-              out += char(0xE0 | (cp >> 12)), out += char(0x80 | ((cp >> 6) & 0x3F)),
-                  out += char(0x80 | (cp & 0x3F));
-            break;
-          }
-          default:
-            fail("bad escape");
-        }
-      } else {
-        out += c;
-      }
-    }
-    return out;
-  }
-  JsonValue value(int depth) {
-    if (depth > 64) fail("nesting too deep");
-    ws();
-    if (i_ >= s_.size()) fail("unexpected end");
-    JsonValue v;
-    const char c = s_[i_];
-    if (c == '{') {
-      v.kind = JsonValue::object;
-      ++i_;
-      ws();
-      if (i_ < s_.size() && s_[i_] == '}') return ++i_, v;
-      while (true) {
-        ws();
-        std::string k = string_body();
-        ws();
-        if (i_ >= s_.size() || s_[i_] != ':') fail("expected ':'");
-        ++i_;
-        v.members.emplace_back(std::move(k), value(depth + 1));
-        ws();
-        if (i_ < s_.size() && s_[i_] == ',') {
-          ++i_;
-          continue;
-        }
-        if (i_ < s_.size() && s_[i_] == '}') {
-          ++i_;
-          break;
-        }
-        fail("expected ',' or '}'");
-      }
-    } else if (c == '[') {
-      v.kind = JsonValue::array;
-      ++i_;
-      ws();
-      if (i_ < s_.size() && s_[i_] == ']') return ++i_, v;
-      while (true) {
-        v.items.push_back(value(depth + 1));
-        ws();
-        if (i_ < s_.size() && s_[i_] == ',') {
-          ++i_;
-          continue;
-        }
-        if (i_ < s_.size() && s_[i_] == ']') {
-          ++i_;
-          break;
-        }
-        fail("expected ',' or ']'");
-      }
-    } else if (c == '"') {
-      v.kind = JsonValue::string;
-      v.str = string_body();
-    } else if (lit("true")) {
-      v.kind = JsonValue::boolean, v.b = true;
-    } else if (lit("false")) {
-      v.kind = JsonValue::boolean, v.b = false;
-    } else if (lit("null")) {
-      v.kind = JsonValue::null;
-    } else {
-      v.kind = JsonValue::number;
-      const char* b = s_.data() + i_;
-      const char* e = s_.data() + s_.size();
-      if (b < e && *b == '+') fail("bad number");
-      auto r = std::from_chars(b, e, v.num);
-      if (r.ec != std::errc()) fail("bad number");
-      i_ += std::size_t(r.ptr - b);
-    }
-    return v;
-  }
-  const std::string& s_;
-  std::string where_;
-  std::size_t i_ = 0;
-};
+namespace json = gmap::detail::json;
 
 inline std::string json_number(double x) {
   if (!std::isfinite(x)) return "null";
   char buf[64];
   auto r = std::to_chars(buf, buf + sizeof(buf), x);
   return std::string(buf, r.ptr);
-}
-
-inline std::string json_string(const std::string& s) {
-  std::string out = "\"";
-  for (const char c : s) {
-    if (c == '"')
-      out += "\\\"";
-    else if (c == '\\')
-      out += "\\\\";
-    else if (c == '\n')
-      out += "\\n";
-    else if (static_cast<unsigned char>(c) < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof(buf), "\\u%04x", unsigned(static_cast<unsigned char>(c)));
-      out += buf;
-    } else
-      out += c;
-  }
-  return out + "\"";
 }
 
 inline std::string json_vec3(const Eigen::Vector3d& v) {
@@ -291,23 +100,46 @@ inline std::string json_vec3(const Eigen::Vector3d& v) {
       "; the file must be a joint_params.json written by gmap::io::write_sample");
 }
 
-inline const JsonValue& json_get(const JsonValue& o, const char* key, JsonValue::Kind kind,
-                                 const std::string& where) {
-  const JsonValue* v = o.find(key);
+/// Parses joint_params.json text with the strict reader, rethrowing its parse_error as
+/// gmap::runtime_error naming the file.
+inline json::Value json_parse(const std::string& text, const std::string& where) {
+  try {
+    return json::parse(text);
+  } catch (const json::parse_error& e) {
+    gmap::detail::raise<runtime_error>("read_sample", "'", where, "' is not valid JSON: ", e.what(),
+                                       "; rewrite the sample with gmap-data");
+  }
+}
+
+inline const json::Value& json_get(const json::Value& o, const char* key, json::Value::Kind kind,
+                                   const std::string& where) {
+  const json::Value* v = o.find(key);
   if (v == nullptr) json_bad(where, std::string("missing key '") + key + "'");
   if (v->kind != kind) json_bad(where, std::string("key '") + key + "' has the wrong type");
   return *v;
 }
 
-inline Eigen::Vector3d json_get_vec3(const JsonValue& o, const char* key,
+/// A number value as a double; `what` names it in the error if it is out of double's range.
+inline double json_double(const json::Value& v, const std::string& what, const std::string& where) {
+  double x = 0;
+  if (!v.as_double(x)) json_bad(where, what + " (" + v.text + ") is out of double's range");
+  return x;
+}
+
+inline double json_get_number(const json::Value& o, const char* key, const std::string& where) {
+  return json_double(json_get(o, key, json::Value::Kind::Number, where),
+                     std::string("key '") + key + "'", where);
+}
+
+inline Eigen::Vector3d json_get_vec3(const json::Value& o, const char* key,
                                      const std::string& where) {
-  const JsonValue& a = json_get(o, key, JsonValue::array, where);
-  if (a.items.size() != 3) json_bad(where, std::string("key '") + key + "' must hold 3 numbers");
+  const json::Value& a = json_get(o, key, json::Value::Kind::Array, where);
+  if (a.array.size() != 3) json_bad(where, std::string("key '") + key + "' must hold 3 numbers");
   Eigen::Vector3d v;
   for (int i = 0; i < 3; ++i) {
-    if (a.items[std::size_t(i)].kind != JsonValue::number)
+    if (!a.array[std::size_t(i)].is_number())
       json_bad(where, std::string("key '") + key + "' must hold 3 numbers");
-    v[i] = a.items[std::size_t(i)].num;
+    v[i] = json_double(a.array[std::size_t(i)], std::string("key '") + key + "'", where);
   }
   return v;
 }
@@ -317,10 +149,9 @@ inline Eigen::Vector3d json_get_vec3(const JsonValue& o, const char* key,
 /// The joint_params.json text of a sample (see the file comment for the keys).
 inline std::string joint_params_json(const SampleRecord& r) {
   using detail::json_number;
-  using detail::json_string;
+  using gmap::detail::json::quote;
   std::ostringstream o;
-  o << "{\n  \"instance\": " << json_string(r.instance)
-    << ",\n  \"category\": " << json_string(r.category)
+  o << "{\n  \"instance\": " << quote(r.instance) << ",\n  \"category\": " << quote(r.category)
     << ",\n  \"num_points\": " << r.points.rows() << ",\n  \"valid_pixels\": " << r.valid_pixels
     << ",\n  \"with_replacement\": " << (r.with_replacement ? "true" : "false")
     << ",\n  \"camera\": {\n    \"frame\": \"opencv (x right, y down, z forward)\",\n"
@@ -340,9 +171,8 @@ inline std::string joint_params_json(const SampleRecord& r) {
   for (std::size_t k = 0; k < r.parts.size(); ++k) {
     const PartRecord& p = r.parts[k];
     o << (k ? ",\n" : "\n") << "    {\"label\": " << p.label
-      << ", \"link_name\": " << json_string(p.link_name)
-      << ", \"joint_name\": " << json_string(p.joint_name)
-      << ", \"semantic\": " << json_string(p.semantic) << ", \"type\": \""
+      << ", \"link_name\": " << quote(p.link_name) << ", \"joint_name\": " << quote(p.joint_name)
+      << ", \"semantic\": " << quote(p.semantic) << ", \"type\": \""
       << (p.type == JointType::revolute ? "revolute" : "prismatic")
       << "\", \"axis\": " << detail::json_vec3(p.axis)
       << ", \"position\": " << detail::json_vec3(p.position)
@@ -424,43 +254,48 @@ inline SampleRecord read_sample(const std::filesystem::path& sample_dir) {
   std::ifstream in(sample_dir / "joint_params.json", std::ios::binary);
   if (!in) gmap::detail::raise<runtime_error>("read_sample", "cannot open '", where, "'");
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const detail::JsonValue root = detail::JsonParser(text, where).parse();
-  using K = detail::JsonValue;
-  if (root.kind != K::object) detail::json_bad(where, "the top level must be an object");
-  r.instance = detail::json_get(root, "instance", K::string, where).str;
-  r.category = detail::json_get(root, "category", K::string, where).str;
-  r.valid_pixels = std::int64_t(detail::json_get(root, "valid_pixels", K::number, where).num);
-  r.with_replacement = detail::json_get(root, "with_replacement", K::boolean, where).b;
-  const K& cam = detail::json_get(root, "camera", K::object, where);
-  r.camera.width = int(detail::json_get(cam, "width", K::number, where).num);
-  r.camera.height = int(detail::json_get(cam, "height", K::number, where).num);
-  r.camera.fx = detail::json_get(cam, "fx", K::number, where).num;
-  r.camera.fy = detail::json_get(cam, "fy", K::number, where).num;
-  r.camera.cx = detail::json_get(cam, "cx", K::number, where).num;
-  r.camera.cy = detail::json_get(cam, "cy", K::number, where).num;
-  const K& T = detail::json_get(cam, "T_camera_object", K::array, where);
-  if (T.items.size() != 4) detail::json_bad(where, "T_camera_object must be 4×4");
+  const detail::json::Value root = detail::json_parse(text, where);
+  using K = detail::json::Value::Kind;
+  using detail::json_get;
+  using detail::json_get_number;
+  if (!root.is_object()) detail::json_bad(where, "the top level must be an object");
+  r.instance = json_get(root, "instance", K::String, where).text;
+  r.category = json_get(root, "category", K::String, where).text;
+  r.valid_pixels = std::int64_t(json_get_number(root, "valid_pixels", where));
+  r.with_replacement = json_get(root, "with_replacement", K::Bool, where).boolean;
+  const detail::json::Value& cam = json_get(root, "camera", K::Object, where);
+  r.camera.width = int(json_get_number(cam, "width", where));
+  r.camera.height = int(json_get_number(cam, "height", where));
+  r.camera.fx = json_get_number(cam, "fx", where);
+  r.camera.fy = json_get_number(cam, "fy", where);
+  r.camera.cx = json_get_number(cam, "cx", where);
+  r.camera.cy = json_get_number(cam, "cy", where);
+  const detail::json::Value& T = json_get(cam, "T_camera_object", K::Array, where);
+  if (T.array.size() != 4) detail::json_bad(where, "T_camera_object must be 4×4");
   for (int i = 0; i < 4; ++i) {
-    const K& row = T.items[std::size_t(i)];
-    if (row.kind != K::array || row.items.size() != 4)
+    const detail::json::Value& row = T.array[std::size_t(i)];
+    if (!row.is_array() || row.array.size() != 4)
       detail::json_bad(where, "T_camera_object must be 4×4");
     for (int j = 0; j < 4; ++j) {
-      if (row.items[std::size_t(j)].kind != K::number)
+      if (!row.array[std::size_t(j)].is_number())
         detail::json_bad(where, "T_camera_object must hold numbers");
-      r.camera.T_camera_object(i, j) = row.items[std::size_t(j)].num;
+      r.camera.T_camera_object(i, j) =
+          detail::json_double(row.array[std::size_t(j)], "T_camera_object entry", where);
     }
   }
-  if (const K* q = root.find("joint_state_q"); q != nullptr && q->kind == K::array)
-    for (const K& x : q->items) r.joint_state_q.push_back(x.kind == K::number ? x.num : 0.0);
-  const K& parts = detail::json_get(root, "parts", K::array, where);
-  for (const K& p : parts.items) {
-    if (p.kind != K::object) detail::json_bad(where, "each part must be an object");
+  if (const detail::json::Value* q = root.find("joint_state_q"); q != nullptr && q->is_array())
+    for (const detail::json::Value& x : q->array)
+      r.joint_state_q.push_back(x.is_number() ? detail::json_double(x, "joint_state_q entry", where)
+                                              : 0.0);
+  const detail::json::Value& parts = json_get(root, "parts", K::Array, where);
+  for (const detail::json::Value& p : parts.array) {
+    if (!p.is_object()) detail::json_bad(where, "each part must be an object");
     PartRecord pr;
-    pr.label = int(detail::json_get(p, "label", K::number, where).num);
-    pr.link_name = detail::json_get(p, "link_name", K::string, where).str;
-    pr.joint_name = detail::json_get(p, "joint_name", K::string, where).str;
-    pr.semantic = detail::json_get(p, "semantic", K::string, where).str;
-    const std::string& t = detail::json_get(p, "type", K::string, where).str;
+    pr.label = int(json_get_number(p, "label", where));
+    pr.link_name = json_get(p, "link_name", K::String, where).text;
+    pr.joint_name = json_get(p, "joint_name", K::String, where).text;
+    pr.semantic = json_get(p, "semantic", K::String, where).text;
+    const std::string& t = json_get(p, "type", K::String, where).text;
     if (t == "revolute")
       pr.type = JointType::revolute;
     else if (t == "prismatic")
@@ -469,8 +304,8 @@ inline SampleRecord read_sample(const std::filesystem::path& sample_dir) {
       detail::json_bad(where, "part type '" + t + "' is neither revolute nor prismatic");
     pr.axis = detail::json_get_vec3(p, "axis", where);
     pr.position = detail::json_get_vec3(p, "position", where);
-    pr.state = detail::json_get(p, "state", K::number, where).num;
-    pr.range = detail::json_get(p, "range", K::number, where).num;
+    pr.state = json_get_number(p, "state", where);
+    pr.range = json_get_number(p, "range", where);
     r.parts.push_back(pr);
   }
   return r;

@@ -1,6 +1,7 @@
 /// @file
 /// gmap::Command: the user's instruction ("open the drawer to 40%", or JSON
-/// {"part": 2, "target": 0.4}) as a part reference plus a target state or a delta.
+/// {"part": 2, "target": 0.4}) as a part reference plus a target state or a delta. The JSON form
+/// is read by the strict RFC 8259 reader of gmap/io/detail/json.hpp.
 #pragma once
 
 #include <algorithm>
@@ -13,6 +14,7 @@
 #include <vector>
 
 #include "gmap/core/error.hpp"
+#include "gmap/io/detail/json.hpp"
 
 namespace gmap {
 
@@ -199,132 +201,33 @@ inline bool parse_part(const std::vector<std::string>& tk, std::size_t& i, PartR
   return false;
 }
 
-/// A flat JSON value: number, string, bool or null.
-struct JsonValue {
-  enum Type { number, string, boolean, null } type = null;
-  double num = 0;
-  std::string str;
-  bool integral = false;
-};
-
-/// Parses a flat JSON object {"key": value, ...} (no nesting, no arrays).
-inline std::vector<std::pair<std::string, JsonValue>> parse_flat_json(std::string_view text) {
-  std::size_t i = 0;
-  auto fail = [&](const std::string& why) {
-    command_error(text, "JSON: " + why + " at offset " + std::to_string(i));
-  };
-  auto ws = [&] {
-    while (i < text.size() && std::isspace(static_cast<unsigned char>(text[i]))) ++i;
-  };
-  auto expect = [&](char c) {
-    ws();
-    if (i >= text.size() || text[i] != c) fail(std::string("expected '") + c + "'");
-    ++i;
-  };
-  auto read_string = [&]() {
-    expect('"');
-    std::string s;
-    while (true) {
-      if (i >= text.size()) fail("unterminated string");
-      char c = text[i++];
-      if (c == '"') break;
-      if (c == '\\') {
-        if (i >= text.size()) fail("unterminated escape");
-        char e = text[i++];
-        switch (e) {
-          case '"':
-            s.push_back('"');
-            break;
-          case '\\':
-            s.push_back('\\');
-            break;
-          case '/':
-            s.push_back('/');
-            break;
-          case 'n':
-            s.push_back('\n');
-            break;
-          case 't':
-            s.push_back('\t');
-            break;
-          default:
-            fail(std::string("unsupported escape \\") + e);
-        }
-      } else {
-        s.push_back(c);
-      }
-    }
-    return s;
-  };
-  std::vector<std::pair<std::string, JsonValue>> out;
-  expect('{');
-  ws();
-  if (i < text.size() && text[i] == '}') {
-    ++i;
-  } else {
-    while (true) {
-      std::string key = read_string();
-      for (const auto& kv : out)
-        if (kv.first == key) fail("duplicate key \"" + key + "\"");
-      expect(':');
-      ws();
-      JsonValue v;
-      if (i >= text.size()) fail("missing value");
-      const char c = text[i];
-      if (c == '"') {
-        v.type = JsonValue::string;
-        v.str = read_string();
-      } else if (c == '-' || std::isdigit(static_cast<unsigned char>(c))) {
-        std::size_t j = i;
-        if (text[j] == '-') ++j;
-        std::size_t digits_start = j;
-        while (j < text.size() && std::isdigit(static_cast<unsigned char>(text[j]))) ++j;
-        if (j == digits_start) fail("bad number");
-        bool integral = true;
-        if (j < text.size() && text[j] == '.') {
-          integral = false;
-          ++j;
-          std::size_t f = j;
-          while (j < text.size() && std::isdigit(static_cast<unsigned char>(text[j]))) ++j;
-          if (j == f) fail("bad number");
-        }
-        if (j < text.size() && (text[j] == 'e' || text[j] == 'E')) {
-          integral = false;
-          ++j;
-          if (j < text.size() && (text[j] == '+' || text[j] == '-')) ++j;
-          std::size_t f = j;
-          while (j < text.size() && std::isdigit(static_cast<unsigned char>(text[j]))) ++j;
-          if (j == f) fail("bad exponent");
-        }
-        v.type = JsonValue::number;
-        v.num = std::strtod(std::string(text.substr(i, j - i)).c_str(), nullptr);
-        v.integral = integral;
-        i = j;
-      } else if (text.substr(i, 4) == "true" || text.substr(i, 5) == "false") {
-        v.type = JsonValue::boolean;
-        v.num = text[i] == 't' ? 1 : 0;
-        i += text[i] == 't' ? 4 : 5;
-      } else if (text.substr(i, 4) == "null") {
-        v.type = JsonValue::null;
-        i += 4;
-      } else if (c == '{' || c == '[') {
-        fail("nested objects and arrays are not supported");
-      } else {
-        fail("unexpected character");
-      }
-      out.emplace_back(std::move(key), std::move(v));
-      ws();
-      if (i < text.size() && text[i] == ',') {
-        ++i;
-        continue;
-      }
-      expect('}');
-      break;
-    }
+/// Parses the JSON form with the strict reader (gmap/io/detail/json.hpp) and checks that it is a
+/// flat object: unique keys, values that are numbers, strings, bools or null. Reader errors are
+/// rethrown as command errors.
+inline std::vector<json::Member> parse_flat_json(std::string_view text) {
+  json::Value root;
+  try {
+    root = json::parse(text);
+  } catch (const json::parse_error& e) {
+    command_error(text, std::string("JSON: ") + e.what());
   }
-  ws();
-  if (i != text.size()) fail("trailing characters after the object");
-  return out;
+  if (!root.is_object()) command_error(text, "JSON: the command must be an object");
+  for (std::size_t k = 0; k < root.object.size(); ++k) {
+    const json::Member& m = root.object[k];
+    for (std::size_t j = 0; j < k; ++j)
+      if (root.object[j].key == m.key) command_error(text, "JSON: duplicate key \"" + m.key + "\"");
+    if (m.value.is_object() || m.value.is_array())
+      command_error(text,
+                    "JSON: nested objects and arrays are not supported (key \"" + m.key + "\")");
+  }
+  return std::move(root.object);
+}
+
+/// A JSON number as a double; a command error if it is out of double's range.
+inline double json_command_number(const json::Value& v, std::string_view text) {
+  double x = 0;
+  if (!v.as_double(x)) command_error(text, "JSON: the number " + v.text + " is out of range");
+  return x;
 }
 
 inline Command parse_json_command(std::string_view text) {
@@ -332,34 +235,36 @@ inline Command parse_json_command(std::string_view text) {
   bool has_action = false, has_target = false, has_delta = false;
   for (const auto& [key, v] : parse_flat_json(text)) {
     if (key == "part") {
-      if (v.type == JsonValue::number) {
-        if (!v.integral || v.num < 0 || v.num > 999999)
+      if (v.is_number()) {
+        const double num = json_command_number(v, text);
+        if (!v.is_integer_literal() || num < 0 || num > 999999)
           command_error(text, "\"part\" must be a non-negative integer or a part string");
         cmd.part.kind = PartKind::part;
-        cmd.part.index = int(v.num);
-      } else if (v.type == JsonValue::string) {
-        std::vector<std::string> tk = command_tokens(v.str);
+        cmd.part.index = int(num);
+      } else if (v.is_string()) {
+        std::vector<std::string> tk = command_tokens(v.text);
         std::size_t i = 0;
         if (!parse_part(tk, i, cmd.part, text) || i != tk.size())
-          command_error(text, "\"part\": \"" + v.str + "\" is not a part reference");
+          command_error(text, "\"part\": \"" + v.text + "\" is not a part reference");
       } else {
         command_error(text, "\"part\" must be an integer or a string");
       }
     } else if (key == "target" || key == "delta") {
-      if (v.type != JsonValue::number) command_error(text, "\"" + key + "\" must be a number");
+      if (!v.is_number()) command_error(text, "\"" + key + "\" must be a number");
+      const double num = json_command_number(v, text);
       if (key == "target") {
-        if (!(v.num >= 0 && v.num <= 1))
+        if (!(num >= 0 && num <= 1))
           command_error(text, "\"target\" must be in [0, 1] (a fraction, 0.4 for 40%)");
         has_target = true;
       } else {
-        if (!(v.num >= -1 && v.num <= 1))
+        if (!(num >= -1 && num <= 1))
           command_error(text, "\"delta\" must be in [-1, 1] (a signed fraction)");
         has_delta = true;
       }
-      cmd.value = v.num;
+      cmd.value = num;
     } else if (key == "action") {
-      if (v.type != JsonValue::string) command_error(text, "\"action\" must be a string");
-      std::string a = v.str;
+      if (!v.is_string()) command_error(text, "\"action\" must be a string");
+      std::string a = v.text;
       for (char& c : a) c = char(std::tolower(static_cast<unsigned char>(c)));
       if (a == "open")
         cmd.action = CommandAction::open;

@@ -1,7 +1,8 @@
 /// @file
-/// A small, strict JSON (RFC 8259) reader and string escaper, enough for safetensors headers.
-/// Kept in gmap so that the core io headers depend on the standard library only; it is not a
-/// general-purpose JSON library (no pretty-printing, numbers are kept as their source text).
+/// A small, strict JSON (RFC 8259) reader and string escaper, enough for safetensors headers,
+/// dataset joint_params.json files and the JSON form of gmap::Command. Kept in gmap so that the
+/// core io headers depend on the standard library only; it is not a general-purpose JSON library
+/// (no pretty-printing, numbers are kept as their source text; as_u64/as_double convert them).
 #pragma once
 
 #include <charconv>
@@ -41,6 +42,8 @@ struct Value {
   bool is_array() const { return kind == Kind::Array; }
   bool is_string() const { return kind == Kind::String; }
   bool is_number() const { return kind == Kind::Number; }
+  bool is_bool() const { return kind == Kind::Bool; }
+  bool is_null() const { return kind == Kind::Null; }
 
   /// The number as a non-negative integer if it is written as one (no sign, fraction or
   /// exponent) and fits in 64 bits; false otherwise.
@@ -50,6 +53,19 @@ struct Value {
       if (c < '0' || c > '9') return false;
     auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), out);
     return ec == std::errc() && ptr == text.data() + text.size();
+  }
+
+  /// The number as the nearest double (locale-independent); false if this is not a number or its
+  /// magnitude is out of double's range (overflows to infinity or underflows to zero).
+  bool as_double(double& out) const {
+    if (kind != Kind::Number || text.empty()) return false;
+    auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), out);
+    return ec == std::errc() && ptr == text.data() + text.size();
+  }
+
+  /// True when the number is written without a fraction or an exponent ("-3", not "3.0"/"3e0").
+  bool is_integer_literal() const {
+    return kind == Kind::Number && text.find_first_of(".eE") == std::string::npos;
   }
 
   /// The first member named `key`, or nullptr (objects only).
