@@ -1,0 +1,10 @@
+# nn layers side by side with libtorch (needs libtorch-dev; skipped without it).
+if(GMAP_WITH_TORCH)
+  find_package(Torch QUIET)
+endif()
+if(Torch_FOUND OR TORCH_FOUND)
+  gmap_add_benchmark(bench_nn_layers nn_layers.cpp LIBS ${TORCH_LIBRARIES})
+  target_compile_options(bench_nn_layers PRIVATE -Wno-unused-parameter)
+else()
+  message(STATUS "gmap: libtorch not found; bench_nn_layers skipped")
+endif()

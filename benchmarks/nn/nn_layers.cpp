@@ -1,0 +1,208 @@
+// gmap nn layers vs libtorch, side by side (float). Threads: GMAP_NUM_THREADS for gmap's pool;
+// libtorch gets torch::set_num_threads with the same number. See benchmarks/nn/README.md for the
+// command line (OpenMP OpenBLAS for libtorch, OPENBLAS_CORETYPE/OPENBLAS_L2_SIZE unset).
+#include <torch/torch.h>
+// torch first: its headers must not see Eigen's macros.
+#include <benchmark/benchmark.h>
+
+#include <cstdlib>
+#include <random>
+
+#include "gmap/nn.hpp"
+
+namespace {
+
+using M = gmap::RowMatrix<float>;
+
+int threads() {
+  const char* s = std::getenv("GMAP_NUM_THREADS");
+  return s ? std::max(1, std::atoi(s)) : 1;
+}
+struct TorchThreads {
+  TorchThreads() {
+    torch::set_num_threads(threads());
+    torch::set_num_interop_threads(1);
+  }
+} torch_threads;
+
+M random(Eigen::Index r, Eigen::Index c, unsigned seed, float scale = 1) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-scale, scale);
+  M m(r, c);
+  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = u(rng);
+  return m;
+}
+template <class Layer>
+void randomize(Layer& l, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-0.05f, 0.05f);
+  for (auto& p : l.parameters()) {
+    const bool var = p.name.find("running_var") != std::string::npos;
+    for (Eigen::Index i = 0; i < p.value.size(); ++i) p.value.data()[i] = var ? 1.0f : u(rng);
+  }
+}
+torch::Tensor to_torch(const M& m) {
+  return torch::from_blob(const_cast<float*>(m.data()), {m.rows(), m.cols()}).clone();
+}
+void set_flops(benchmark::State& s, double flops) {
+  s.counters["GFLOP/s"] =
+      benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+}
+double attention_flops(double t, double c) {
+  return 2 * t * c * 3 * c + 4 * t * t * c + 2 * t * c * c;
+}
+double block_flops(double t, double c) { return attention_flops(t, c) + 16 * t * c * c; }
+double pointnet_flops(double n) { return 2 * n * (3 * 128 + 128 * 256 + 512 * 512 + 512 * 384); }
+
+torch::Tensor torch_attention(const torch::Tensor& x, torch::nn::Linear qkv, torch::nn::Linear proj,
+                              int64_t heads) {
+  const int64_t t = x.size(0), c = x.size(1), d = c / heads;
+  auto q_k_v = qkv->forward(x).reshape({t, 3, heads, d}).permute({1, 2, 0, 3});
+  auto attn = torch::softmax(
+      torch::matmul(q_k_v[0], q_k_v[1].transpose(-2, -1)) * (1.0 / std::sqrt(double(d))), -1);
+  return proj->forward(torch::matmul(attn, q_k_v[2]).transpose(0, 1).reshape({t, c}));
+}
+struct TorchBlock : torch::nn::Module {
+  TorchBlock(int64_t c, int64_t h) : heads(h) {
+    norm1 = register_module("norm1", torch::nn::LayerNorm(torch::nn::LayerNormOptions({c})));
+    qkv = register_module("qkv", torch::nn::Linear(c, 3 * c));
+    proj = register_module("proj", torch::nn::Linear(c, c));
+    norm2 = register_module("norm2", torch::nn::LayerNorm(torch::nn::LayerNormOptions({c})));
+    fc1 = register_module("fc1", torch::nn::Linear(c, 4 * c));
+    fc2 = register_module("fc2", torch::nn::Linear(4 * c, c));
+  }
+  torch::Tensor forward(const torch::Tensor& x) {
+    auto x1 = x + torch_attention(norm1->forward(x), qkv, proj, heads);
+    return x1 + fc2->forward(torch::gelu(fc1->forward(norm2->forward(x1))));
+  }
+  int64_t heads;
+  torch::nn::LayerNorm norm1{nullptr}, norm2{nullptr};
+  torch::nn::Linear qkv{nullptr}, proj{nullptr}, fc1{nullptr}, fc2{nullptr};
+};
+
+void BM_Gemm_Eigen(benchmark::State& s) {
+  const int n = int(s.range(0));
+  M a = random(n, n, 1), b = random(n, n, 2), c(n, n);
+  for (auto _ : s) {
+    gmap::backend::Cpu::gemm(a, false, b, false, 1.0f, 0.0f, c);
+    benchmark::DoNotOptimize(c.data());
+  }
+  set_flops(s, 2.0 * n * n * n);
+}
+void BM_Gemm_Torch(benchmark::State& s) {
+  const int n = int(s.range(0));
+  auto a = torch::rand({n, n}), b = torch::rand({n, n}), c = torch::empty({n, n});
+  for (auto _ : s) {
+    torch::mm_out(c, a, b);
+    benchmark::DoNotOptimize(c.data_ptr());
+  }
+  set_flops(s, 2.0 * n * n * n);
+}
+
+void BM_Attention_Gmap(benchmark::State& s) {
+  const int t = int(s.range(0)), c = int(s.range(1)), h = int(s.range(2));
+  gmap::nn::MultiHeadAttention<float> mha(c, h);
+  randomize(mha, 1);
+  const M x = random(t, c, 2);
+  decltype(mha)::Cache cache;
+  for (auto _ : s) benchmark::DoNotOptimize(mha.forward(x, cache).data());
+  set_flops(s, attention_flops(t, c));
+}
+void BM_Attention_Torch(benchmark::State& s) {
+  const int t = int(s.range(0)), c = int(s.range(1)), h = int(s.range(2));
+  torch::NoGradGuard ng;
+  torch::nn::Linear qkv(c, 3 * c), proj(c, c);
+  auto x = to_torch(random(t, c, 2));
+  for (auto _ : s) benchmark::DoNotOptimize(torch_attention(x, qkv, proj, h).data_ptr());
+  set_flops(s, attention_flops(t, c));
+}
+
+void BM_Block_Gmap(benchmark::State& s) {
+  gmap::nn::TransformerBlock<float> block(384, 6, 4.0);
+  randomize(block, 3);
+  const M x = random(512, 384, 4);
+  decltype(block)::Cache cache;
+  for (auto _ : s) benchmark::DoNotOptimize(block.forward(x, cache).data());
+  set_flops(s, block_flops(512, 384));
+}
+void BM_Block_Torch(benchmark::State& s) {
+  torch::NoGradGuard ng;
+  TorchBlock block(384, 6);
+  auto x = to_torch(random(512, 384, 4));
+  for (auto _ : s) benchmark::DoNotOptimize(block.forward(x).data_ptr());
+  set_flops(s, block_flops(512, 384));
+}
+void BM_BlockForwardBackward_Gmap(benchmark::State& s) {
+  gmap::nn::TransformerBlock<float> block(384, 6, 4.0);
+  randomize(block, 3);
+  const M x = random(512, 384, 4), dy = random(512, 384, 5);
+  decltype(block)::Cache cache;
+  for (auto _ : s) {
+    block.forward(x, cache);
+    benchmark::DoNotOptimize(block.backward(dy, cache).data());
+  }
+  set_flops(s, 3 * block_flops(512, 384));
+}
+void BM_BlockForwardBackward_Torch(benchmark::State& s) {
+  TorchBlock block(384, 6);
+  auto x = to_torch(random(512, 384, 4)).requires_grad_(true);
+  auto dy = to_torch(random(512, 384, 5));
+  for (auto _ : s) {
+    auto y = block.forward(x);
+    y.backward(dy);
+    benchmark::DoNotOptimize(x.grad().data_ptr());
+  }
+  set_flops(s, 3 * block_flops(512, 384));
+}
+
+void BM_MiniPointNet_Gmap(benchmark::State& s) {
+  const int g = 512, k = 32;
+  gmap::nn::MiniPointNet<float> net(384);
+  randomize(net, 6);
+  const M x = random(g * k, 3, 7);
+  decltype(net)::Cache cache;
+  for (auto _ : s) benchmark::DoNotOptimize(net.forward(x, cache, g).data());
+  set_flops(s, pointnet_flops(g * k));
+}
+void BM_MiniPointNet_Torch(benchmark::State& s) {
+  const int64_t g = 512, k = 32;
+  torch::NoGradGuard ng;
+  torch::nn::Sequential first(torch::nn::Conv1d(torch::nn::Conv1dOptions(3, 128, 1)),
+                              torch::nn::BatchNorm1d(128), torch::nn::ReLU(),
+                              torch::nn::Conv1d(torch::nn::Conv1dOptions(128, 256, 1)));
+  torch::nn::Sequential second(torch::nn::Conv1d(torch::nn::Conv1dOptions(512, 512, 1)),
+                               torch::nn::BatchNorm1d(512), torch::nn::ReLU(),
+                               torch::nn::Conv1d(torch::nn::Conv1dOptions(512, 384, 1)));
+  first->eval();
+  second->eval();
+  auto x = to_torch(random(g * k, 3, 7)).reshape({g, k, 3});
+  for (auto _ : s) {
+    auto f = first->forward(x.transpose(2, 1));
+    auto fg = std::get<0>(torch::max(f, 2, true));
+    auto z = second->forward(torch::cat({fg.expand({-1, -1, k}), f}, 1));
+    benchmark::DoNotOptimize(std::get<0>(torch::max(z, 2, false)).data_ptr());
+  }
+  set_flops(s, pointnet_flops(g * k));
+}
+
+}  // namespace
+
+BENCHMARK(BM_Gemm_Eigen)->Arg(1024)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Gemm_Torch)->Arg(1024)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Attention_Gmap)
+    ->Args({512, 384, 6})
+    ->Args({256, 384, 6})
+    ->Args({2048, 256, 8})
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Attention_Torch)
+    ->Args({512, 384, 6})
+    ->Args({256, 384, 6})
+    ->Args({2048, 256, 8})
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Block_Gmap)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Block_Torch)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_BlockForwardBackward_Gmap)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_BlockForwardBackward_Torch)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MiniPointNet_Gmap)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MiniPointNet_Torch)->Unit(benchmark::kMillisecond);
+BENCHMARK_MAIN();
