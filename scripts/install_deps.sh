@@ -3,7 +3,7 @@
 # calls apt-get when something is missing. Run as root (or with sudo available).
 set -euo pipefail
 packages=(
-  build-essential cmake ccache pkg-config git
+  build-essential cmake ccache pkg-config git clang-format
   libeigen3-dev libfcl-dev libccd-dev liboctomap-dev libnanoflann-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   liburdfdom-dev libtinyobjloader-dev libembree-dev libcli11-dev nlohmann-json3-dev

@@ -25,3 +25,11 @@ foreach(area core backend testing geometry io nn model loss metrics kinematics c
   endif()
 endforeach()
 add_subdirectory(package)
+
+# Style: every C++ file is clang-formatted (.clang-format at the root; STYLE R2).
+find_program(GMAP_CLANG_FORMAT NAMES clang-format clang-format-14)
+if(GMAP_CLANG_FORMAT AND EXISTS ${PROJECT_SOURCE_DIR}/.git)
+  add_test(NAME style_clang_format
+    COMMAND sh -c "git ls-files '*.hpp' '*.cpp' | xargs '${GMAP_CLANG_FORMAT}' --dry-run -Werror"
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+endif()

@@ -14,9 +14,9 @@
 #include "gmap/scene/partnet_mobility.hpp"
 #include "gmap/scene/urdf_loader.hpp"
 
-#include "gmap/scene/procedural_generator.hpp"
 #include "gmap/scene/depth_camera.hpp"
 #include "gmap/scene/point_cloud_sample.hpp"
+#include "gmap/scene/procedural_generator.hpp"
 #if defined(GMAP_HAS_EMBREE) && __has_include("gmap/scene/raycast_embree.hpp")
 #include "gmap/scene/raycast_embree.hpp"
 #endif

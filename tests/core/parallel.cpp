@@ -24,7 +24,8 @@ TEST(ThreadPool, UsesSeveralChunks) {
   pool.run(100, [&](std::ptrdiff_t, std::ptrdiff_t, unsigned) { ++chunks; });
   EXPECT_EQ(chunks.load(), 2);
   chunks = 0;
-  pool.run(100, [&](std::ptrdiff_t, std::ptrdiff_t, unsigned) { ++chunks; }, 1);
+  pool.run(
+      100, [&](std::ptrdiff_t, std::ptrdiff_t, unsigned) { ++chunks; }, 1);
   EXPECT_EQ(chunks.load(), 1);
 }
 
@@ -48,9 +49,8 @@ TEST(ThreadPool, NestedRunIsSerial) {
   std::atomic<long> total{0};
   gmap::parallel_for(4, [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned) {
     for (auto i = b; i < e; ++i)
-      gmap::parallel_for(10, [&](std::ptrdiff_t b2, std::ptrdiff_t e2, unsigned) {
-        total += e2 - b2;
-      });
+      gmap::parallel_for(10,
+                         [&](std::ptrdiff_t b2, std::ptrdiff_t e2, unsigned) { total += e2 - b2; });
   });
   EXPECT_EQ(total.load(), 40);
 }

@@ -15,7 +15,7 @@ template class gmap::nn::BatchNorm1d<double, Reference>;
 
 namespace {
 auto fwd = [](auto& l, const auto& x, auto& c) -> const auto& { return l.forward(x, c); };
-}
+}  // namespace
 
 TEST(BatchNorm1d, GradientCheckTrainAndEval) {
   for (bool train : {true, false}) {
@@ -43,10 +43,11 @@ TEST(BatchNorm1d, TrainingForwardAndRunningStatisticsMatchPlainFormulas) {
     for (int i = 0; i < 5; ++i) mean += x(i, j) / 5;
     for (int i = 0; i < 5; ++i) var += (x(i, j) - mean) * (x(i, j) - mean) / 5;
     for (int i = 0; i < 5; ++i)
-      EXPECT_NEAR(y(i, j), (x(i, j) - mean) / std::sqrt(var + 1e-5) * bn.weight()(0, j) +
-                               bn.bias()(0, j),
+      EXPECT_NEAR(y(i, j),
+                  (x(i, j) - mean) / std::sqrt(var + 1e-5) * bn.weight()(0, j) + bn.bias()(0, j),
                   16 * gmap::tol<double>::eps());
-    EXPECT_NEAR(bn.running_mean()(0, j), 0.9 * rm0(0, j) + 0.1 * mean, 8 * gmap::tol<double>::eps());
+    EXPECT_NEAR(bn.running_mean()(0, j), 0.9 * rm0(0, j) + 0.1 * mean,
+                8 * gmap::tol<double>::eps());
     EXPECT_NEAR(bn.running_var()(0, j), 0.9 * rv0(0, j) + 0.1 * var * 5 / 4,
                 8 * gmap::tol<double>::eps());
   }

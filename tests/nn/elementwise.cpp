@@ -26,7 +26,7 @@ template class gmap::nn::Dropout<double, Reference>;
 
 namespace {
 auto fwd = [](auto& l, const auto& x, auto& c) -> const auto& { return l.forward(x, c); };
-}
+}  // namespace
 
 TEST(ReLU, ForwardAndGradientCheck) {
   nn::ReLU<double, Reference> ref;

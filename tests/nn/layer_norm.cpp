@@ -15,7 +15,7 @@ template class gmap::nn::LayerNorm<double, Reference>;
 
 namespace {
 auto fwd = [](auto& l, const auto& x, auto& c) -> const auto& { return l.forward(x, c); };
-}
+}  // namespace
 
 TEST(LayerNorm, GradientCheckReferenceAndCpu) {
   nn::LayerNorm<double, Reference> ref(6);
@@ -37,8 +37,8 @@ TEST(LayerNorm, ForwardMatchesPlainFormula) {
     for (int j = 0; j < 7; ++j) mean += x(i, j) / 7;
     for (int j = 0; j < 7; ++j) var += (x(i, j) - mean) * (x(i, j) - mean) / 7;
     for (int j = 0; j < 7; ++j)
-      EXPECT_NEAR(y(i, j), (x(i, j) - mean) / std::sqrt(var + 1e-6) * ln.weight()(0, j) +
-                               ln.bias()(0, j),
+      EXPECT_NEAR(y(i, j),
+                  (x(i, j) - mean) / std::sqrt(var + 1e-6) * ln.weight()(0, j) + ln.bias()(0, j),
                   16 * gmap::tol<double>::eps());
   }
 }

@@ -23,7 +23,8 @@ Md naive_group(nn::MiniPointNet<double>& m, const Md& p) {
     for (int j = 0; j < x.cols(); ++j)
       for (int i = 0; i < x.rows(); ++i)
         x(i, j) = (x(i, j) - b.running_mean()(0, j)) / std::sqrt(b.running_var()(0, j) + 1e-5) *
-                      b.weight()(0, j) + b.bias()(0, j);
+                      b.weight()(0, j) +
+                  b.bias()(0, j);
     return x;
   };
   Md f = lin(m.conv2(), bn(m.bn1(), lin(m.conv1(), p)).cwiseMax(0.0));

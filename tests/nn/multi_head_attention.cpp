@@ -35,13 +35,15 @@ Md naive_attention(const Md& x, const Md& wqkv, const Md& bqkv, const Md& wp, co
         double mx = -1e300, z = 0;
         for (int j = 0; j < t; ++j) {
           double dot = 0;
-          for (int k = 0; k < d; ++k) dot += qkv(b * t + i, h * d + k) * qkv(b * t + j, c + h * d + k);
+          for (int k = 0; k < d; ++k)
+            dot += qkv(b * t + i, h * d + k) * qkv(b * t + j, c + h * d + k);
           s[j] = dot / std::sqrt(double(d));
           mx = std::max(mx, s[j]);
         }
         for (int j = 0; j < t; ++j) z += (s[j] = std::exp(s[j] - mx));
         for (int j = 0; j < t; ++j)
-          for (int k = 0; k < d; ++k) out(b * t + i, h * d + k) += s[j] / z * qkv(b * t + j, 2 * c + h * d + k);
+          for (int k = 0; k < d; ++k)
+            out(b * t + i, h * d + k) += s[j] / z * qkv(b * t + j, 2 * c + h * d + k);
       }
   Md y(n, c);
   for (int i = 0; i < n; ++i)
@@ -76,7 +78,9 @@ TEST(MultiHeadAttention, GradientCheckReferenceAndCpu) {
   gmap::test_nn::randomize(ref, 3);
   gmap::test_nn::copy_parameters(cpu, ref);
   for (Eigen::Index batch : {1, 2}) {
-    auto f = [batch](auto& l, const auto& x, auto& c) -> const auto& { return l.forward(x, c, batch); };
+    auto f = [batch](auto& l, const auto& x, auto& c) -> const auto& {
+      return l.forward(x, c, batch);
+    };
     gmap::test_nn::expect_gradients_match(ref, random_matrix(6, 6, 4), f, 5);
     gmap::test_nn::expect_gradients_match(cpu, random_matrix(6, 6, 4), f, 5);
   }

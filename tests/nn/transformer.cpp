@@ -21,7 +21,7 @@ template class gmap::nn::TransformerEncoder<double, Reference>;
 
 namespace {
 auto fwd = [](auto& l, const auto& x, auto& c) -> const auto& { return l.forward(x, c); };
-}
+}  // namespace
 
 TEST(Mlp, ForwardIsFc2GeluFc1AndGradientCheck) {
   nn::Mlp<double> mlp(4, 7);
@@ -151,6 +151,7 @@ TEST(TransformerEncoder, NamesLoadAndErrors) {
   EXPECT_THROW(nn::TransformerBlock<float>(8, 2, 0.0), gmap::invalid_argument);
   nn::TransformerEncoder<float>::Cache c;
   EXPECT_THROW(enc.backward(gmap::RowMatrix<float>::Zero(2, 8), c), gmap::invalid_argument);
-  EXPECT_THROW(enc.forward(gmap::RowMatrix<float>::Zero(2, 8), gmap::RowMatrix<float>::Zero(3, 8), c),
-               gmap::invalid_argument);
+  EXPECT_THROW(
+      enc.forward(gmap::RowMatrix<float>::Zero(2, 8), gmap::RowMatrix<float>::Zero(3, 8), c),
+      gmap::invalid_argument);
 }

@@ -40,13 +40,14 @@ template <class Error, class... Pieces>
 
 /// Programmer-precondition check (STYLE R8 tier 2). On unless NDEBUG or GMAP_NO_DEBUG is
 /// defined. Define GMAP_ASSERT before including any gmap header to route it elsewhere (the
-/// tests define GMAP_ASSERT_THROWS, which turns it into a throw of gmap::testing::assertion_failure).
+/// tests define GMAP_ASSERT_THROWS, which turns it into a throw of
+/// gmap::testing::assertion_failure).
 #ifndef GMAP_ASSERT
 #if defined(GMAP_ASSERT_THROWS)
 #include "gmap/testing/assertion.hpp"
-#define GMAP_ASSERT(cond, msg)                                                   \
-  do {                                                                           \
-    if (!(cond)) throw ::gmap::testing::assertion_failure(msg);                  \
+#define GMAP_ASSERT(cond, msg)                                  \
+  do {                                                          \
+    if (!(cond)) throw ::gmap::testing::assertion_failure(msg); \
   } while (0)
 #elif defined(NDEBUG) || defined(GMAP_NO_DEBUG)
 #define GMAP_ASSERT(cond, msg) ((void)0)

@@ -37,15 +37,21 @@ struct Tensor {
   template <class Scalar>
   RowMatrix<Scalar> matrix() const {
     std::int64_t rows = 0, cols = 0;
-    if (shape.size() == 1) rows = 1, cols = shape[0];
-    else if (shape.size() == 2) rows = shape[0], cols = shape[1];
-    else if (shape.size() == 3 && shape[2] == 1) rows = shape[0], cols = shape[1];
-    else if (shape.empty()) rows = 1, cols = 1;
-    else gmap::detail::raise<runtime_error>("Tensor::matrix", "a tensor of rank ", shape.size(),
-                                      " cannot be viewed as a matrix; expected (C), (O,I) or (O,I,1)");
+    if (shape.size() == 1)
+      rows = 1, cols = shape[0];
+    else if (shape.size() == 2)
+      rows = shape[0], cols = shape[1];
+    else if (shape.size() == 3 && shape[2] == 1)
+      rows = shape[0], cols = shape[1];
+    else if (shape.empty())
+      rows = 1, cols = 1;
+    else
+      gmap::detail::raise<runtime_error>(
+          "Tensor::matrix", "a tensor of rank ", shape.size(),
+          " cannot be viewed as a matrix; expected (C), (O,I) or (O,I,1)");
     if (std::int64_t(values.size()) != rows * cols)
       gmap::detail::raise<runtime_error>("Tensor::matrix", "holds ", values.size(),
-                                   " values but its shape needs ", rows * cols);
+                                         " values but its shape needs ", rows * cols);
     RowMatrix<Scalar> m(rows, cols);
     for (std::int64_t i = 0; i < rows * cols; ++i) m.data()[i] = Scalar(values[std::size_t(i)]);
     return m;
