@@ -14,15 +14,7 @@ class ArticulatedObjectTest : public ::testing::Test {};
 using Scalars = ::testing::Types<float, double>;
 TYPED_TEST_SUITE(ArticulatedObjectTest, Scalars);
 
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const gmap::invalid_argument& e) {
-    return e.what();
-  }
-  return "";
-}
+using gmap_test::error_of;
 
 TYPED_TEST(ArticulatedObjectTest, LookupsAndCounts) {
   using S = TypeParam;

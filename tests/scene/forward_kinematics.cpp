@@ -94,15 +94,7 @@ TYPED_TEST(ForwardKinematicsTest, RestStateAndLimits) {
   EXPECT_NO_THROW(gmap::scene::forward_kinematics(o, q, T));
 }
 
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const gmap::invalid_argument& e) {
-    return e.what();
-  }
-  return "";
-}
+using gmap_test::error_of;
 
 TYPED_TEST(ForwardKinematicsTest, ErrorPaths) {
   using S = TypeParam;

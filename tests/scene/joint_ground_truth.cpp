@@ -32,15 +32,7 @@ ArticulatedJoint<S> revolute(S lo, S hi, ClosedEnd end = ClosedEnd::nearest_zero
   return J;
 }
 
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const gmap::invalid_argument& e) {
-    return e.what();
-  }
-  return "";
-}
+using gmap_test::error_of;
 
 TYPED_TEST(JointGroundTruthTest, ClosedEndConvention) {
   using S = TypeParam;

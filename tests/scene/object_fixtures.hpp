@@ -6,9 +6,21 @@
 #include <cmath>
 #include <string>
 
+#include "gmap/core/error.hpp"
 #include "gmap/scene/articulated_object.hpp"
 
 namespace gmap_test {
+
+/// The message of the gmap::invalid_argument that f() throws, or "" if it throws none.
+template <class F>
+std::string error_of(F&& f) {
+  try {
+    f();
+  } catch (const gmap::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
+}
 
 /// Axis-aligned box [lo, hi] as 12 outward-facing triangles.
 template <class S>
