@@ -8,3 +8,18 @@ gmap_add_test(test_geometry_normal_estimation normal_estimation.cpp)
 if(TARGET gmap::nanoflann)
   gmap_add_test(test_geometry_knn_nanoflann knn_nanoflann.cpp LIBS gmap::nanoflann)
 endif()
+
+# The same tests built for this CPU (-march=native): on an AVX-512 machine they exercise the
+# AVX-512 kernels (knn_avx512.hpp, the propagation sums), which the portable build above never
+# compiles. -ffp-contract=off keeps the oracles' dx·dx + dy·dy + dz·dz unfused, as the contract
+# defines it.
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag(-march=native GMAP_HAS_MARCH_NATIVE)
+if(GMAP_HAS_MARCH_NATIVE)
+  foreach(t knn feature_propagation multi_scale_patches)
+    gmap_add_test(test_geometry_${t}_native ${t}.cpp)
+    # GCC 12 + Eigen in AVX-512 report false -Wmaybe-uninitialized and -Warray-bounds.
+    target_compile_options(test_geometry_${t}_native PRIVATE -march=native -ffp-contract=off
+      -Wno-maybe-uninitialized -Wno-array-bounds)
+  endforeach()
+endif()

@@ -55,7 +55,9 @@ TYPED_TEST(Knn, MatchesOracleOnRandomAndSurfaceClouds) {
                        : oracle::box_surface<Scalar>(n, 100 + trial);
     // Queries: some inside the cloud, some far outside its box.
     auto Q = oracle::random_cloud<Scalar>(97, 200 + trial, trial == 3 ? 5.0 : 1.2);
-    for (Eigen::Index K : {Eigen::Index(1), Eigen::Index(8), Eigen::Index(32)})
+    // 1–4: the exact small selection; 8–128: the threshold selection (list lengths 1–16); 200:
+    // beyond the SIMD selection.
+    for (Eigen::Index K : {1, 2, 3, 4, 5, 8, 32, 33, 64, 100, 128, 200})
       for (auto policy : kPolicies) {
         auto nn = gmap::knn(P, Q, K, gmap::KnnOptions{policy});
         expect_matches_oracle(P, Q, K, nn, "random");

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <cstddef>
 #include <cstdlib>
@@ -27,7 +28,10 @@ namespace gmap {
 class ThreadPool {
  public:
   /// @param threads total threads including the caller; 0 means std::thread::hardware_concurrency.
-  explicit ThreadPool(unsigned threads = 0) {
+  /// @param spin_us how long an idle thread polls for the next loop (or the caller for the
+  ///        workers to finish) before it sleeps on a condition variable; a sleeping thread costs
+  ///        a futex wake-up (tens of microseconds on a virtual machine) when work arrives.
+  explicit ThreadPool(unsigned threads = 0, unsigned spin_us = 100) : spin_us_(spin_us) {
     unsigned n = threads ? threads : std::max(1u, std::thread::hardware_concurrency());
     for (unsigned i = 1; i < n; ++i) workers_.emplace_back([this, i] { loop(i); });
   }
@@ -36,7 +40,7 @@ class ThreadPool {
   ~ThreadPool() {
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      stop_ = true;
+      stop_.store(true, std::memory_order_release);
     }
     wake_.notify_all();
     for (auto& w : workers_) w.join();
@@ -46,9 +50,10 @@ class ThreadPool {
   unsigned threads() const { return unsigned(workers_.size()) + 1; }
 
   /// The process-wide pool; sized by the GMAP_NUM_THREADS environment variable if set,
-  /// otherwise by the hardware.
+  /// otherwise by the hardware; GMAP_SPIN_US sets the polling time (default 100 µs, 0: sleep at
+  /// once).
   static ThreadPool& global() {
-    static ThreadPool pool(env_threads());
+    static ThreadPool pool(env_unsigned("GMAP_NUM_THREADS", 0), env_unsigned("GMAP_SPIN_US", 100));
     return pool;
   }
 
@@ -74,9 +79,10 @@ class ThreadPool {
       };
       n_ = n;
       chunks_ = want;
-      pending_ = want - 1;
       error_ = nullptr;
-      ++generation_;
+      pending_.store(want - 1, std::memory_order_relaxed);
+      // Published last: a polling worker that sees the new generation sees the job.
+      generation_.store(generation_.load(std::memory_order_relaxed) + 1, std::memory_order_release);
     }
     wake_.notify_all();
     inside = true;
@@ -88,8 +94,9 @@ class ThreadPool {
       if (!error_) error_ = std::current_exception();
     }
     inside = false;
+    spin_until([this] { return pending_.load(std::memory_order_acquire) == 0; });
     std::unique_lock<std::mutex> lock(mutex_);
-    done_.wait(lock, [this] { return pending_ == 0; });
+    done_.wait(lock, [this] { return pending_.load(std::memory_order_acquire) == 0; });
     job_ctx_ = nullptr;
     if (error_) std::rethrow_exception(error_);
   }
@@ -99,12 +106,33 @@ class ThreadPool {
     thread_local bool inside = false;
     return inside;
   }
-  static unsigned env_threads() {
-    if (const char* s = std::getenv("GMAP_NUM_THREADS")) {
+  static unsigned env_unsigned(const char* name, unsigned fallback) {
+    if (const char* s = std::getenv(name)) {
       int v = std::atoi(s);
-      if (v > 0) return unsigned(v);
+      if (v >= 0 && (v > 0 || s[0] == '0')) return unsigned(v);
     }
-    return 0;
+    return fallback;
+  }
+  static void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#elif defined(__aarch64__)
+    asm volatile("yield");
+#endif
+  }
+  /// Polls `ready` for up to spin_us_ microseconds; true when it became true.
+  template <class Ready>
+  bool spin_until(Ready ready) const {
+    if (ready()) return true;
+    if (spin_us_ == 0) return false;
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::microseconds(spin_us_);
+    for (;;) {
+      for (int i = 0; i < 64; ++i) {
+        if (ready()) return true;
+        cpu_relax();
+      }
+      if (std::chrono::steady_clock::now() > deadline) return ready();
+    }
   }
   std::pair<std::ptrdiff_t, std::ptrdiff_t> chunk(unsigned c) const {
     std::ptrdiff_t b = n_ * std::ptrdiff_t(c) / std::ptrdiff_t(chunks_);
@@ -114,10 +142,15 @@ class ThreadPool {
   void loop(unsigned index) {
     std::size_t seen = 0;
     for (;;) {
+      auto fresh = [&] {
+        return stop_.load(std::memory_order_acquire) ||
+               generation_.load(std::memory_order_acquire) != seen;
+      };
+      spin_until(fresh);
       std::unique_lock<std::mutex> lock(mutex_);
-      wake_.wait(lock, [&] { return stop_ || generation_ != seen; });
-      if (stop_) return;
-      seen = generation_;
+      wake_.wait(lock, fresh);
+      if (stop_.load(std::memory_order_relaxed)) return;
+      seen = generation_.load(std::memory_order_relaxed);
       if (index >= chunks_) continue;
       void* ctx = job_ctx_;
       auto fn = job_fn_;
@@ -132,8 +165,11 @@ class ThreadPool {
         std::lock_guard<std::mutex> g(mutex_);
         if (!error_) error_ = std::current_exception();
       }
-      lock.lock();
-      if (--pending_ == 0) done_.notify_one();
+      if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) {
+        // Taking the mutex orders this notify after a caller's predicate check (no lost wake).
+        std::lock_guard<std::mutex> g(mutex_);
+        done_.notify_one();
+      }
     }
   }
 
@@ -143,10 +179,12 @@ class ThreadPool {
   void* job_ctx_ = nullptr;
   void (*job_fn_)(void*, std::ptrdiff_t, std::ptrdiff_t, unsigned) = nullptr;
   std::ptrdiff_t n_ = 0;
-  unsigned chunks_ = 0, pending_ = 0;
-  std::size_t generation_ = 0;
+  unsigned chunks_ = 0;
+  std::atomic<unsigned> pending_{0};
+  std::atomic<std::size_t> generation_{0};
   std::exception_ptr error_;
-  bool stop_ = false;
+  std::atomic<bool> stop_{false};
+  unsigned spin_us_ = 100;
 };
 
 /// Runs f(begin, end, chunk) over [0, n) on the global pool with at most `max_threads`

@@ -8,13 +8,17 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <limits>
+#include <type_traits>
 #include <vector>
 
 #include "gmap/backend/backend.hpp"
 #include "gmap/core/error.hpp"
 #include "gmap/core/parallel.hpp"
 #include "gmap/geometry/detail/check.hpp"
+#include "gmap/geometry/detail/knn_grid.hpp"
+#include "gmap/geometry/detail/knn_select.hpp"
 
 namespace gmap {
 
@@ -22,7 +26,8 @@ namespace gmap {
 enum class KnnPolicy {
   automatic,    ///< brute force for small problems, the grid otherwise (the default)
   brute_force,  ///< every query against every point, SIMD blocks with partial selection
-  grid,         ///< uniform grid over P (counting sort), rings searched until provably done
+  grid,         ///< uniform grid over P (counting sort); each query answered from its cell's
+                ///< 3×3×3 block when provably complete, else by a ring search
 };
 
 /// Options of knn.
@@ -30,8 +35,8 @@ struct KnnOptions {
   KnnPolicy policy = KnnPolicy::automatic;  ///< search policy; the result never depends on it
   /// Threads over queries: 0 chooses automatically (the pool's threads for large problems).
   unsigned threads = 0;
-  /// Grid policy: target points per cell of the bounding box (0: automatic, 4, the best of a
-  /// sweep over 2–64 in bench_geometry for K = 3, 16, 32). Only speed depends on it.
+  /// Grid policy: target points per cell of the bounding box (0: automatic, clamp(K/3, 2, 12),
+  /// from a sweep in bench_geometry for K = 3, 16, 32). Only speed depends on it.
   Eigen::Index grid_occupancy = 0;
 };
 
@@ -42,59 +47,27 @@ struct KnnResult {
   RowMatrix<Scalar> squared_distances;  ///< #Q by K squared distances, ascending
 };
 
-namespace detail {
-/// A candidate neighbour; ordered by distance, then index (the contract's tie rule).
-template <class Scalar>
-struct KnnPair {
-  Scalar d;
-  Eigen::Index i;
-  bool operator<(const KnnPair& o) const { return d < o.d || (d == o.d && i < o.i); }
-};
-
-}  // namespace detail
-
-/// Reusable scratch memory of knn (structure-of-arrays copy of P, the grid, per-thread
-/// selection buffers). Grows to the largest problem seen, then steady-state calls allocate
-/// nothing. Not shareable between concurrent calls.
+/// Reusable scratch memory of knn (structure-of-arrays copy of P, the grid, the queries sorted
+/// by cell, per-thread gather and selection buffers). Grows to the largest problem seen, then
+/// steady-state calls allocate nothing. Not shareable between concurrent calls.
 template <class Scalar>
 struct KnnWorkspace {
-  std::vector<Scalar> x, y, z;                ///< P's coordinates (grid: sorted by cell)
-  std::vector<Eigen::Index> ids;              ///< grid: original index of each sorted point
-  std::vector<Eigen::Index> cell_start;       ///< grid: first sorted point of each cell, #cells + 1
-  std::vector<Eigen::Index> cell_of;          ///< grid: cell of each input point (build scratch)
-  std::vector<Scalar> buffer;                 ///< per-thread block of distances
-  std::vector<detail::KnnPair<Scalar>> best;  ///< per-thread K best candidates
-  Scalar lo[3] = {0, 0, 0};                   ///< grid origin
-  Scalar h = 1, inv_h = 1;                    ///< grid cell size and its inverse
-  Eigen::Index dims[3] = {1, 1, 1};           ///< grid cells per axis
+  std::vector<Scalar> x, y, z;           ///< P's coordinates (grid: sorted by cell)
+  std::vector<Eigen::Index> ids;         ///< grid: original index of each sorted point
+  std::vector<Eigen::Index> cell_start;  ///< grid: first sorted point of each cell, #cells + 1
+  std::vector<Eigen::Index> cell_of;     ///< grid: cell of each input point (build scratch)
+  std::vector<Eigen::Index> qcell, qorder, qstart;  ///< grid: queries sorted by cell
+  std::vector<Scalar> gather;                       ///< per thread: block x, y, z, distances
+  std::vector<Eigen::Index> gather_ids;             ///< per thread: block point indices
+  std::vector<typename detail::KnnKey<Scalar>::type> keys;  ///< per thread: block keys
+  std::vector<Scalar> buffer;                               ///< per thread: a block of distances
+  std::vector<typename detail::KnnKey<Scalar>::type> best;  ///< per thread: selection buffer
+  Scalar lo[3] = {0, 0, 0};                                 ///< grid origin
+  Scalar h = 1, inv_h = 1;                                  ///< grid cell size and its inverse
+  Eigen::Index dims[3] = {1, 1, 1};                         ///< grid cells per axis
 };
 
 namespace detail {
-
-inline constexpr Eigen::Index knn_block = 128;
-
-/// The K best (distance, index) pairs so far, kept as a max-heap on (distance, index) so an
-/// offer costs O(log K); `finish` sorts them ascending.
-template <class Scalar>
-struct KnnBest {
-  KnnPair<Scalar>* heap;
-  Eigen::Index k, count = 0;
-  Scalar worst() const { return count < k ? std::numeric_limits<Scalar>::infinity() : heap[0].d; }
-  /// Offers a candidate; an equal distance displaces the current worst only with a lower index.
-  void offer(Scalar dist, Eigen::Index idx) {
-    const KnnPair<Scalar> c{dist, idx};
-    if (count < k) {
-      heap[count++] = c;
-      std::push_heap(heap, heap + count);
-    } else if (c < heap[0]) {
-      std::pop_heap(heap, heap + k);
-      heap[k - 1] = c;
-      std::push_heap(heap, heap + k);
-    }
-  }
-  /// Sorts the kept pairs ascending (the heap is consumed).
-  void finish() { std::sort_heap(heap, heap + count); }
-};
 
 template <class DerivedP, class DerivedQ>
 void knn_check(const char* fn, const Eigen::MatrixBase<DerivedP>& P,
@@ -104,12 +77,25 @@ void knn_check(const char* fn, const Eigen::MatrixBase<DerivedP>& P,
   if (K < 1 || K > P.rows())
     raise<invalid_argument>(fn, "K = ", K, " is outside [1, #P] with #P = ", P.rows(),
                             "; ask for between 1 and #P neighbours");
+  if (std::uint64_t(P.rows()) > std::uint64_t(0xffffffffu))
+    raise<invalid_argument>(fn, "P has ", P.rows(),
+                            " points; at most 2^32 - 1 are supported, split the cloud");
 }
+
+/// Default grid occupancy: a 3×3×3 block should hold a few times K points so that most queries
+/// are answered from their cell's block (bench_geometry's sweep: 2 for K = 3, 4–6 for K = 16,
+/// 10–16 for K = 32).
+inline Eigen::Index knn_default_occupancy(Eigen::Index K) {
+  return std::clamp<Eigen::Index>(K / 3, 2, 12);
+}
+
+/// Selection buffer size per thread: room for K plus a batch of candidates between cuts.
+inline Eigen::Index knn_select_capacity(Eigen::Index K) { return 2 * K + 32; }
 
 template <class Scalar>
 void knn_prepare_buffers(KnnWorkspace<Scalar>& ws, unsigned threads, Eigen::Index K) {
   geo_grow(ws.buffer, std::size_t(threads) * std::size_t(knn_block));
-  geo_grow(ws.best, std::size_t(threads) * std::size_t(K));
+  geo_grow(ws.best, std::size_t(threads) * std::size_t(knn_select_capacity(K)));
 }
 
 template <class Scalar>
@@ -125,195 +111,17 @@ void knn_load_soa(KnnWorkspace<Scalar>& ws, const auto& P) {
   }
 }
 
-/// Brute force for one query: SIMD distances per block, and the scalar selection only for
-/// blocks whose minimum beats the current K-th distance.
+/// Brute force for one query: SIMD distances per block; a block whose minimum is above the
+/// selection's threshold is skipped whole.
 template <class Scalar>
-void knn_brute_query(const KnnWorkspace<Scalar>& ws, Eigen::Index n, Scalar qx, Scalar qy,
-                     Scalar qz, Scalar* buf, KnnBest<Scalar>& best) {
-  using Map = Eigen::Map<Eigen::Array<Scalar, Eigen::Dynamic, 1>>;
+void knn_brute_query(const KnnWorkspace<Scalar>& ws, Eigen::Index n, const Scalar q[3], Scalar* buf,
+                     KnnSelect<Scalar>& sel) {
   using CMap = Eigen::Map<const Eigen::Array<Scalar, Eigen::Dynamic, 1>>;
   for (Eigen::Index s = 0; s < n; s += knn_block) {
     const Eigen::Index len = std::min(knn_block, n - s);
-    Map d(buf, len);
-    CMap x(ws.x.data() + s, len), y(ws.y.data() + s, len), z(ws.z.data() + s, len);
-    d = (x - qx).square() + (y - qy).square() + (z - qz).square();
-    Scalar worst = best.worst();
-    // Indices only grow in this scan, so an equal distance never displaces a kept point.
-    if (best.count == best.k && !(d.minCoeff() < worst)) continue;
-    for (Eigen::Index j = 0; j < len; ++j)
-      if (buf[j] < worst) {
-        best.offer(buf[j], s + j);
-        worst = best.worst();
-      }
-  }
-}
-
-/// Builds the uniform grid: cell size chosen so the box holds about #P / occupancy cells.
-template <class Scalar>
-void knn_grid_build(KnnWorkspace<Scalar>& ws, const auto& P, Eigen::Index occupancy) {
-  using std::ceil;
-  const Eigen::Index n = P.rows();
-  Scalar lo[3], hi[3];
-  for (int a = 0; a < 3; ++a) lo[a] = hi[a] = Scalar(P(0, a));
-  for (Eigen::Index j = 1; j < n; ++j)
-    for (int a = 0; a < 3; ++a) {
-      const Scalar v = Scalar(P(j, a));
-      lo[a] = std::min(lo[a], v);
-      hi[a] = std::max(hi[a], v);
-    }
-  Scalar ext[3], emax = 0;
-  for (int a = 0; a < 3; ++a) {
-    ext[a] = hi[a] - lo[a];
-    emax = std::max(emax, ext[a]);
-  }
-  const double target =
-      std::max<double>(1.0, double(n) / double(std::max<Eigen::Index>(1, occupancy)));
-  constexpr double max_per_axis = 4096;
-  auto count_for = [&](double h) {
-    double c = 1;
-    for (int a = 0; a < 3; ++a)
-      c *= std::min(max_per_axis, std::max(1.0, std::ceil(double(ext[a]) / h)));
-    return c;
-  };
-  double h = 1;
-  if (emax > Scalar(0)) {
-    // Bisect log(h) so that the cell count is the largest not above the target.
-    double h_hi = double(emax), h_lo = double(emax) / (target + 1);
-    for (int it = 0; it < 40; ++it) {
-      const double mid = std::sqrt(h_lo * h_hi);
-      if (count_for(mid) > target)
-        h_lo = mid;
-      else
-        h_hi = mid;
-    }
-    h = h_hi;
-    // Keep the per-axis cap: a longer axis gets wider cells.
-    for (int a = 0; a < 3; ++a) h = std::max(h, double(ext[a]) / max_per_axis * (1 + 1e-6));
-  }
-  ws.h = Scalar(h);
-  ws.inv_h = Scalar(1) / ws.h;
-  Eigen::Index cells = 1;
-  for (int a = 0; a < 3; ++a) {
-    ws.lo[a] = lo[a];
-    ws.dims[a] = std::max<Eigen::Index>(1, Eigen::Index(std::ceil(double(ext[a]) / h)));
-    ws.dims[a] = std::min<Eigen::Index>(ws.dims[a], Eigen::Index(max_per_axis));
-    cells *= ws.dims[a];
-  }
-  geo_grow(ws.cell_start, std::size_t(cells + 1));
-  geo_grow(ws.cell_of, std::size_t(n));
-  geo_grow(ws.x, std::size_t(n));
-  geo_grow(ws.y, std::size_t(n));
-  geo_grow(ws.z, std::size_t(n));
-  geo_grow(ws.ids, std::size_t(n));
-  std::fill(ws.cell_start.begin(), ws.cell_start.begin() + (cells + 1), Eigen::Index(0));
-  for (Eigen::Index j = 0; j < n; ++j) {
-    Eigen::Index c[3];
-    for (int a = 0; a < 3; ++a) {
-      const Scalar t = (Scalar(P(j, a)) - ws.lo[a]) * ws.inv_h;
-      c[a] = std::clamp<Eigen::Index>(Eigen::Index(t), 0, ws.dims[a] - 1);
-    }
-    const Eigen::Index id = (c[2] * ws.dims[1] + c[1]) * ws.dims[0] + c[0];
-    ws.cell_of[j] = id;
-    ++ws.cell_start[id + 1];
-  }
-  for (Eigen::Index c = 0; c < cells; ++c) ws.cell_start[c + 1] += ws.cell_start[c];
-  // Stable placement (ascending input index inside a cell) using cell_start as cursors, then
-  // shift the cursors back.
-  for (Eigen::Index j = 0; j < n; ++j) {
-    const Eigen::Index slot = ws.cell_start[ws.cell_of[j]]++;
-    ws.x[slot] = Scalar(P(j, 0));
-    ws.y[slot] = Scalar(P(j, 1));
-    ws.z[slot] = Scalar(P(j, 2));
-    ws.ids[slot] = j;
-  }
-  for (Eigen::Index c = cells; c > 0; --c) ws.cell_start[c] = ws.cell_start[c - 1];
-  ws.cell_start[0] = 0;
-}
-
-template <class Scalar>
-void knn_grid_scan(const KnnWorkspace<Scalar>& ws, Eigen::Index begin, Eigen::Index end, Scalar qx,
-                   Scalar qy, Scalar qz, Scalar* buf, KnnBest<Scalar>& best) {
-  using Map = Eigen::Map<Eigen::Array<Scalar, Eigen::Dynamic, 1>>;
-  using CMap = Eigen::Map<const Eigen::Array<Scalar, Eigen::Dynamic, 1>>;
-  for (Eigen::Index s = begin; s < end; s += knn_block) {
-    const Eigen::Index len = std::min(knn_block, end - s);
-    Map d(buf, len);
-    CMap x(ws.x.data() + s, len), y(ws.y.data() + s, len), z(ws.z.data() + s, len);
-    d = (x - qx).square() + (y - qy).square() + (z - qz).square();
-    Scalar worst = best.worst();
-    for (Eigen::Index j = 0; j < len; ++j)
-      if (buf[j] <= worst) {
-        best.offer(buf[j], ws.ids[std::size_t(s + j)]);
-        worst = best.worst();
-      }
-  }
-}
-
-/// Ring search: after the cells within Chebyshev distance r of the query's cell are scanned,
-/// every unscanned point is at least `bound` away (distance from q to the faces of the scanned
-/// block, open faces at the grid border excluded); stop when the K-th distance is below it.
-template <class Scalar>
-void knn_grid_query(const KnnWorkspace<Scalar>& ws, Scalar q[3], Scalar* buf,
-                    KnnBest<Scalar>& best) {
-  const Eigen::Index* dims = ws.dims;
-  Eigen::Index qc[3];
-  for (int a = 0; a < 3; ++a) {
-    const Scalar t = (q[a] - ws.lo[a]) * ws.inv_h;
-    // Clamp in floating point first: a far query would overflow the integer conversion.
-    const Scalar tc = std::clamp(t, Scalar(0), Scalar(dims[a] - 1));
-    qc[a] = Eigen::Index(tc);
-  }
-  // Cell assignment rounds; shrink the bound by a sliver of a cell so it stays a lower bound.
-  const Scalar slack = ws.h * Scalar(1e-2);
-  const Eigen::Index rmax = std::max({dims[0], dims[1], dims[2]});
-  for (Eigen::Index r = 0; r <= rmax; ++r) {
-    const Eigen::Index z0 = std::max<Eigen::Index>(0, qc[2] - r),
-                       z1 = std::min<Eigen::Index>(dims[2] - 1, qc[2] + r);
-    const Eigen::Index y0 = std::max<Eigen::Index>(0, qc[1] - r),
-                       y1 = std::min<Eigen::Index>(dims[1] - 1, qc[1] + r);
-    const Eigen::Index x0 = std::max<Eigen::Index>(0, qc[0] - r),
-                       x1 = std::min<Eigen::Index>(dims[0] - 1, qc[0] + r);
-    // Lower bound on the distance from q to cells [c0, c1] along axis a (shrunk by the slack,
-    // since cell assignment rounds): rows or cells farther than the K-th distance are skipped.
-    auto gap = [&](int a, Eigen::Index c0, Eigen::Index c1) {
-      const Scalar g = std::max({Scalar(0), ws.lo[a] + Scalar(c0) * ws.h - q[a],
-                                 q[a] - (ws.lo[a] + Scalar(c1 + 1) * ws.h)});
-      const Scalar gs = std::max(Scalar(0), g - slack);
-      return gs * gs;
-    };
-    const Scalar gx_run = gap(0, x0, x1);
-    for (Eigen::Index cz = z0; cz <= z1; ++cz) {
-      const bool zface = cz == qc[2] - r || cz == qc[2] + r;
-      const Scalar gz = gap(2, cz, cz);
-      for (Eigen::Index cy = y0; cy <= y1; ++cy) {
-        const Scalar gyz = gz + gap(1, cy, cy);
-        const bool full = best.count == best.k;
-        if (full && gyz + gx_run > best.worst()) continue;
-        const Eigen::Index row = (cz * dims[1] + cy) * dims[0];
-        if (zface || cy == qc[1] - r || cy == qc[1] + r) {
-          knn_grid_scan(ws, ws.cell_start[row + x0], ws.cell_start[row + x1 + 1], q[0], q[1], q[2],
-                        buf, best);
-        } else {
-          const Eigen::Index xa = qc[0] - r, xb = qc[0] + r;
-          if (xa >= 0 && !(best.count == best.k && gyz + gap(0, xa, xa) > best.worst()))
-            knn_grid_scan(ws, ws.cell_start[row + xa], ws.cell_start[row + xa + 1], q[0], q[1],
-                          q[2], buf, best);
-          if (r > 0 && xb < dims[0] &&
-              !(best.count == best.k && gyz + gap(0, xb, xb) > best.worst()))
-            knn_grid_scan(ws, ws.cell_start[row + xb], ws.cell_start[row + xb + 1], q[0], q[1],
-                          q[2], buf, best);
-        }
-      }
-    }
-    Scalar bound = std::numeric_limits<Scalar>::infinity();
-    for (int a = 0; a < 3; ++a) {
-      if (qc[a] - r > 0) bound = std::min(bound, q[a] - (ws.lo[a] + Scalar(qc[a] - r) * ws.h));
-      if (qc[a] + r < dims[a] - 1)
-        bound = std::min(bound, ws.lo[a] + Scalar(qc[a] + r + 1) * ws.h - q[a]);
-    }
-    if (bound == std::numeric_limits<Scalar>::infinity()) return;  // the whole grid is scanned
-    bound -= slack;
-    if (best.count == best.k && bound > Scalar(0) && best.worst() < bound * bound) return;
+    knn_distances(ws.x.data() + s, ws.y.data() + s, ws.z.data() + s, len, q[0], q[1], q[2], buf);
+    if (CMap(buf, len).minCoeff() > sel.tau) continue;
+    for (Eigen::Index j = 0; j < len; ++j) sel.offer(buf[j], s + j);
   }
 }
 
@@ -349,37 +157,89 @@ void knn(const Eigen::MatrixBase<DerivedP>& P, const Eigen::MatrixBase<DerivedQ>
   const bool brute = policy == KnnPolicy::brute_force;
   unsigned threads = options.threads;
   if (threads == 0) {
-    // Per-query cost: n for brute force, ~ a few K for the grid.
-    const double cost = brute ? work : double(nq) * double(K) * 16.0;
-    threads = cost >= 2.0e6 ? ThreadPool::global().threads() : 1u;
+    // Estimated serial time in ns (brute force ~0.3 ns a pair, the grid ~30 ns per query and
+    // neighbour): a second thread pays once the loop is worth ~100 µs.
+    const double ns = brute ? 0.3 * work : 30.0 * double(nq) * double(K + 1);
+    threads = ns >= 1.0e5 ? ThreadPool::global().threads() : 1u;
   }
   threads = std::max(1u, std::min<unsigned>(threads, ThreadPool::global().threads()));
 
   detail::knn_prepare_buffers(ws, threads, K);
-  if (brute)
+  const Eigen::Index cap = detail::knn_select_capacity(K);
+  auto write = [&](Eigen::Index qi, const detail::KnnSelect<Scalar>& sel) {
+    for (Eigen::Index k = 0; k < K; ++k) {
+      indices(qi, k) = typename DerivedI::Scalar(sel.index(k));
+      squared_distances(qi, k) = typename DerivedD::Scalar(sel.dist(k));
+    }
+  };
+  if (brute) {
     detail::knn_load_soa<Scalar>(ws, P);
-  else
-    detail::knn_grid_build<Scalar>(
-        ws, P, options.grid_occupancy > 0 ? options.grid_occupancy : Eigen::Index(4));
-
+#ifdef GMAP_KNN_HAS_AVX512
+    if constexpr (std::is_same_v<Scalar, float>) {
+      if (K <= 128) {  // all n distances at once, then the SIMD selection
+        const std::size_t stride = std::size_t(n) + 16;
+        detail::geo_grow(ws.gather, std::size_t(threads) * stride);
+        detail::geo_grow(ws.keys, std::size_t(threads) * stride);
+        detail::geo_grow(ws.gather_ids, stride);
+        for (Eigen::Index j = 0; j < n; ++j) ws.gather_ids[std::size_t(j)] = j;
+        ThreadPool::global().run(
+            std::ptrdiff_t(nq),
+            [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned chunk) {
+              detail::KnnSelect<Scalar> sel{ws.best.data() + std::size_t(chunk) * std::size_t(cap),
+                                            K, cap};
+              float* dist = ws.gather.data() + std::size_t(chunk) * stride;
+              auto* keys = ws.keys.data() + std::size_t(chunk) * stride;
+              for (std::ptrdiff_t qi = b; qi < e; ++qi) {
+                detail::knn_distances_avx512(ws.x.data(), ws.y.data(), ws.z.data(), n,
+                                             float(Q(qi, 0)), float(Q(qi, 1)), float(Q(qi, 2)),
+                                             dist);
+                detail::knn_select_block_avx512(dist, ws.gather_ids.data(), n, K, keys, sel.buf);
+                write(Eigen::Index(qi), sel);
+              }
+            },
+            threads);
+        return;
+      }
+    }
+#endif
+    ThreadPool::global().run(
+        std::ptrdiff_t(nq),
+        [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned chunk) {
+          detail::KnnSelect<Scalar> sel{ws.best.data() + std::size_t(chunk) * std::size_t(cap), K,
+                                        cap};
+          Scalar* buf = ws.buffer.data() + std::size_t(chunk) * std::size_t(detail::knn_block);
+          for (std::ptrdiff_t qi = b; qi < e; ++qi) {
+            const Scalar q[3] = {Scalar(Q(qi, 0)), Scalar(Q(qi, 1)), Scalar(Q(qi, 2))};
+            sel.reset();
+            detail::knn_brute_query(ws, n, q, buf, sel);
+            sel.finish();
+            write(Eigen::Index(qi), sel);
+          }
+        },
+        threads);
+    return;
+  }
+  detail::knn_grid_build<Scalar>(
+      ws, P,
+      options.grid_occupancy > 0 ? options.grid_occupancy : detail::knn_default_occupancy(K));
+  detail::knn_sort_queries<Scalar>(ws, Q);
+  // Per thread: the gathered block (x, y, z, distances) and its point indices.
+  const Eigen::Index most = detail::knn_max_block(ws, nq);
+  const std::size_t stride = std::size_t(most) + 16;
+  detail::geo_grow(ws.gather, std::size_t(threads) * 4 * stride);
+  detail::geo_grow(ws.gather_ids, std::size_t(threads) * stride);
+  detail::geo_grow(ws.keys, std::size_t(threads) * stride);
   ThreadPool::global().run(
       std::ptrdiff_t(nq),
       [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned chunk) {
-        detail::KnnBest<Scalar> best{ws.best.data() + std::size_t(chunk) * std::size_t(K), K};
+        detail::KnnSelect<Scalar> sel{ws.best.data() + std::size_t(chunk) * std::size_t(cap), K,
+                                      cap};
         Scalar* buf = ws.buffer.data() + std::size_t(chunk) * std::size_t(detail::knn_block);
-        for (std::ptrdiff_t qi = b; qi < e; ++qi) {
-          best.count = 0;
-          Scalar q[3] = {Scalar(Q(qi, 0)), Scalar(Q(qi, 1)), Scalar(Q(qi, 2))};
-          if (brute)
-            detail::knn_brute_query(ws, n, q[0], q[1], q[2], buf, best);
-          else
-            detail::knn_grid_query(ws, q, buf, best);
-          best.finish();
-          for (Eigen::Index k = 0; k < K; ++k) {
-            indices(qi, k) = typename DerivedI::Scalar(best.heap[k].i);
-            squared_distances(qi, k) = typename DerivedD::Scalar(best.heap[k].d);
-          }
-        }
+        Scalar* g = ws.gather.data() + std::size_t(chunk) * 4 * stride;
+        detail::knn_grid_batched(ws, Q, Eigen::Index(b), Eigen::Index(e), g, g + stride,
+                                 g + 2 * stride, ws.gather_ids.data() + std::size_t(chunk) * stride,
+                                 g + 3 * stride, buf, ws.keys.data() + std::size_t(chunk) * stride,
+                                 sel, write);
       },
       threads);
 }
