@@ -166,6 +166,11 @@ void knn(const Eigen::MatrixBase<DerivedP>& P, const Eigen::MatrixBase<DerivedQ>
 
   detail::knn_prepare_buffers(ws, threads, K);
   const Eigen::Index cap = detail::knn_select_capacity(K);
+  // The selection of thread `chunk`, over its slice of ws.best.
+  auto selector = [&](unsigned chunk) {
+    return detail::KnnSelect<Scalar>{ws.best.data() + std::size_t(chunk) * std::size_t(cap), K,
+                                     cap};
+  };
   auto write = [&](Eigen::Index qi, const detail::KnnSelect<Scalar>& sel) {
     for (Eigen::Index k = 0; k < K; ++k) {
       indices(qi, k) = typename DerivedI::Scalar(sel.index(k));
@@ -185,8 +190,7 @@ void knn(const Eigen::MatrixBase<DerivedP>& P, const Eigen::MatrixBase<DerivedQ>
         ThreadPool::global().run(
             std::ptrdiff_t(nq),
             [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned chunk) {
-              detail::KnnSelect<Scalar> sel{ws.best.data() + std::size_t(chunk) * std::size_t(cap),
-                                            K, cap};
+              auto sel = selector(chunk);
               float* dist = ws.gather.data() + std::size_t(chunk) * stride;
               auto* keys = ws.keys.data() + std::size_t(chunk) * stride;
               for (std::ptrdiff_t qi = b; qi < e; ++qi) {
@@ -205,8 +209,7 @@ void knn(const Eigen::MatrixBase<DerivedP>& P, const Eigen::MatrixBase<DerivedQ>
     ThreadPool::global().run(
         std::ptrdiff_t(nq),
         [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned chunk) {
-          detail::KnnSelect<Scalar> sel{ws.best.data() + std::size_t(chunk) * std::size_t(cap), K,
-                                        cap};
+          auto sel = selector(chunk);
           Scalar* buf = ws.buffer.data() + std::size_t(chunk) * std::size_t(detail::knn_block);
           for (std::ptrdiff_t qi = b; qi < e; ++qi) {
             const Scalar q[3] = {Scalar(Q(qi, 0)), Scalar(Q(qi, 1)), Scalar(Q(qi, 2))};
@@ -232,8 +235,7 @@ void knn(const Eigen::MatrixBase<DerivedP>& P, const Eigen::MatrixBase<DerivedQ>
   ThreadPool::global().run(
       std::ptrdiff_t(nq),
       [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned chunk) {
-        detail::KnnSelect<Scalar> sel{ws.best.data() + std::size_t(chunk) * std::size_t(cap), K,
-                                      cap};
+        auto sel = selector(chunk);
         Scalar* buf = ws.buffer.data() + std::size_t(chunk) * std::size_t(detail::knn_block);
         Scalar* g = ws.gather.data() + std::size_t(chunk) * 4 * stride;
         detail::knn_grid_batched(ws, Q, Eigen::Index(b), Eigen::Index(e), g, g + stride,
