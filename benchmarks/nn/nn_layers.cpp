@@ -80,23 +80,48 @@ struct TorchBlock : torch::nn::Module {
   torch::nn::Linear qkv{nullptr}, proj{nullptr}, fc1{nullptr}, fc2{nullptr};
 };
 
-void BM_Gemm_Eigen(benchmark::State& s) {
-  const int n = int(s.range(0));
-  M a = random(n, n, 1), b = random(n, n, 2), c(n, n);
+// GEMM C = A·op(B), A: m×k; op(B) = B (k×n) or, for the Linear shapes, Bᵀ with B: n×k
+// (x·Wᵀ). Arguments {m, n, k, transpose_b}.
+struct GemmArgs {
+  int m, n, k;
+  bool tb;
+  explicit GemmArgs(const benchmark::State& s)
+      : m(int(s.range(0))), n(int(s.range(1))), k(int(s.range(2))), tb(s.range(3) != 0) {}
+};
+// gmap's product: backend::Cpu::gemm (the packed AVX-512 GEMM in this -march=native build).
+void BM_Gemm_Gmap(benchmark::State& s) {
+  const GemmArgs g(s);
+  M a = random(g.m, g.k, 1), b = g.tb ? random(g.n, g.k, 2) : random(g.k, g.n, 2), c(g.m, g.n);
   for (auto _ : s) {
-    gmap::backend::Cpu::gemm(a, false, b, false, 1.0f, 0.0f, c);
+    gmap::backend::Cpu::gemm(a, false, b, g.tb, 1.0f, 0.0f, c);
     benchmark::DoNotOptimize(c.data());
   }
-  set_flops(s, 2.0 * n * n * n);
+  set_flops(s, 2.0 * g.m * g.n * g.k);
+}
+// Eigen's GEMM split by rows of C over gmap's pool (what backend::Cpu did before its own GEMM).
+void BM_Gemm_Eigen(benchmark::State& s) {
+  const GemmArgs g(s);
+  M a = random(g.m, g.k, 1), b = g.tb ? random(g.n, g.k, 2) : random(g.k, g.n, 2), c(g.m, g.n);
+  for (auto _ : s) {
+    gmap::parallel_for(g.m, [&](std::ptrdiff_t r0, std::ptrdiff_t r1, unsigned) {
+      if (g.tb)
+        c.middleRows(r0, r1 - r0).noalias() = a.middleRows(r0, r1 - r0) * b.transpose();
+      else
+        c.middleRows(r0, r1 - r0).noalias() = a.middleRows(r0, r1 - r0) * b;
+    });
+    benchmark::DoNotOptimize(c.data());
+  }
+  set_flops(s, 2.0 * g.m * g.n * g.k);
 }
 void BM_Gemm_Torch(benchmark::State& s) {
-  const int n = int(s.range(0));
-  auto a = torch::rand({n, n}), b = torch::rand({n, n}), c = torch::empty({n, n});
+  const GemmArgs g(s);
+  auto a = torch::rand({g.m, g.k}), c = torch::empty({g.m, g.n});
+  auto b = g.tb ? torch::rand({g.n, g.k}) : torch::rand({g.k, g.n});
   for (auto _ : s) {
-    torch::mm_out(c, a, b);
+    torch::mm_out(c, a, g.tb ? b.t() : b);
     benchmark::DoNotOptimize(c.data_ptr());
   }
-  set_flops(s, 2.0 * n * n * n);
+  set_flops(s, 2.0 * g.m * g.n * g.k);
 }
 
 void BM_Attention_Gmap(benchmark::State& s) {
@@ -187,8 +212,15 @@ void BM_MiniPointNet_Torch(benchmark::State& s) {
 
 }  // namespace
 
-BENCHMARK(BM_Gemm_Eigen)->Arg(1024)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_Gemm_Torch)->Arg(1024)->Unit(benchmark::kMillisecond);
+#define GMAP_GEMM_SHAPES                    \
+  Args({1024, 1024, 1024, 0})               \
+      ->Args({512, 1152, 384, 1}) /* qkv */ \
+      ->Args({512, 1536, 384, 1}) /* fc1 */ \
+      ->Args({512, 384, 1536, 1}) /* fc2 */ \
+      ->Unit(benchmark::kMillisecond)
+BENCHMARK(BM_Gemm_Gmap)->GMAP_GEMM_SHAPES;
+BENCHMARK(BM_Gemm_Eigen)->GMAP_GEMM_SHAPES;
+BENCHMARK(BM_Gemm_Torch)->GMAP_GEMM_SHAPES;
 BENCHMARK(BM_Attention_Gmap)
     ->Args({512, 384, 6})
     ->Args({256, 384, 6})

@@ -1,30 +1,71 @@
 /// @file
-/// backend::Cpu: Eigen's vectorized (and cache-blocked) products plus gmap's persistent thread
-/// pool. The default backend.
+/// backend::Cpu: vectorized, cache-blocked products plus gmap's persistent thread pool. The
+/// default backend. float products go through gmap's packed AVX-512 GEMM when the target has
+/// AVX-512 (backend/detail/sgemm_avx512.hpp); everything else through Eigen's GEMM.
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
+#include <type_traits>
 
 #include "gmap/backend/backend.hpp"
+#include "gmap/backend/detail/sgemm_avx512.hpp"
 #include "gmap/core/error.hpp"
 #include "gmap/core/parallel.hpp"
 
 namespace gmap::backend {
 
-/// Fast CPU backend. Products go through Eigen's GEMM (noalias, no temporaries); loops go
-/// through gmap::ThreadPool::global() (size: GMAP_NUM_THREADS or the hardware).
+/// Fast CPU backend. float products with direct-access operands (matrices, blocks, Refs) go
+/// through the packed AVX-512 GEMM where available; other products through Eigen's GEMM
+/// (noalias, no temporaries). Loops go through gmap::ThreadPool::global() (size:
+/// GMAP_NUM_THREADS or the hardware).
 struct Cpu {
   static constexpr const char* name = "cpu";
 
+  /// Products with m·n·k below this run on the calling thread.
+  static constexpr double parallel_min_mnk = double(1 << 21);
+
   /// C = alpha·op(A)·op(B) + beta·C; same contract as Reference::gemm.
-  /// Large products (m·n·k ≥ 2^21) are split by rows of C over the global thread pool; inside
-  /// another parallel loop (e.g. attention heads) they run serially on the calling thread.
+  /// Large products (m·n·k ≥ 2^21) are split over the global thread pool (by columns of C when
+  /// it is at least as wide as tall, else by rows); inside another parallel loop (e.g.
+  /// attention heads) they run serially on the calling thread.
   template <class Scalar, class DerivedA, class DerivedB, class DerivedC>
   static void gemm(const Eigen::MatrixBase<DerivedA>& A, bool transpose_a,
                    const Eigen::MatrixBase<DerivedB>& B, bool transpose_b, Scalar alpha,
                    Scalar beta, DerivedC&& C) {
     const std::ptrdiff_t m = C.rows(), n = C.cols();
     const std::ptrdiff_t k = transpose_a ? A.rows() : A.cols();
+    GMAP_ASSERT((transpose_a ? A.cols() : A.rows()) == m &&
+                    (transpose_b ? B.cols() : B.rows()) == k &&
+                    (transpose_b ? B.rows() : B.cols()) == n,
+                "Cpu::gemm: shape mismatch");
+#if defined(GMAP_HAS_SGEMM_AVX512)
+    using DA = std::remove_cvref_t<DerivedA>;
+    using DB = std::remove_cvref_t<DerivedB>;
+    using DC = std::remove_cvref_t<DerivedC>;
+    if constexpr (std::is_same_v<Scalar, float> && std::is_same_v<typename DA::Scalar, float> &&
+                  std::is_same_v<typename DB::Scalar, float> &&
+                  std::is_same_v<typename DC::Scalar, float> &&
+                  bool(DA::Flags & Eigen::DirectAccessBit) &&
+                  bool(DB::Flags & Eigen::DirectAccessBit) &&
+                  bool(DC::Flags & Eigen::DirectAccessBit) && bool(DC::Flags & Eigen::LvalueBit)) {
+      // op(A)(i, p) = a[i·ars + p·acs], op(B)(p, j) = b[p·brs + j·bcs].
+      const std::ptrdiff_t ars = transpose_a ? A.colStride() : A.rowStride();
+      const std::ptrdiff_t acs = transpose_a ? A.rowStride() : A.colStride();
+      const std::ptrdiff_t brs = transpose_b ? B.colStride() : B.rowStride();
+      const std::ptrdiff_t bcs = transpose_b ? B.rowStride() : B.colStride();
+      if (C.colStride() == 1 || n == 1) {
+        sgemm_threaded(m, n, k, alpha, A.derived().data(), ars, acs, B.derived().data(), brs, bcs,
+                       beta, C.data(), C.rowStride());
+        return;
+      }
+      if (C.rowStride() == 1 || m == 1) {  // column-major C: Cᵀ = op(B)ᵀ·op(A)ᵀ is row-major
+        sgemm_threaded(n, m, k, alpha, B.derived().data(), bcs, brs, A.derived().data(), acs, ars,
+                       beta, C.data(), C.colStride());
+        return;
+      }
+    }
+#endif
     if (m < 64 || double(m) * double(n) * double(k) < double(1 << 21) ||
         ThreadPool::global().threads() == 1) {
       gemm_serial(A, transpose_a, B, transpose_b, alpha, beta, C);
@@ -57,6 +98,37 @@ struct Cpu {
     else
       C.noalias() += alpha * A.transpose() * B.transpose();
   }
+
+#if defined(GMAP_HAS_SGEMM_AVX512)
+  /// The AVX-512 GEMM split over the pool; see detail::avx512::sgemm for the arguments.
+  static void sgemm_threaded(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, float alpha,
+                             const float* a, std::ptrdiff_t ars, std::ptrdiff_t acs, const float* b,
+                             std::ptrdiff_t brs, std::ptrdiff_t bcs, float beta, float* c,
+                             std::ptrdiff_t ldc) {
+    namespace sg = detail::avx512;
+    const unsigned threads = ThreadPool::global().threads();
+    if (threads == 1 || double(m) * double(n) * double(k) < parallel_min_mnk) {
+      sg::sgemm(m, n, k, alpha, a, ars, acs, b, brs, bcs, beta, c, ldc);
+      return;
+    }
+    // Split the larger side of C in whole micro-tiles; each part packs its own panels.
+    const bool by_cols = n >= m;
+    const std::ptrdiff_t unit = by_cols ? sg::kNR : sg::kMR;
+    const std::ptrdiff_t tiles = ((by_cols ? n : m) + unit - 1) / unit;
+    const std::ptrdiff_t parts = std::min<std::ptrdiff_t>(threads, tiles);
+    gmap::parallel_for(parts, [&](std::ptrdiff_t p0, std::ptrdiff_t p1, unsigned) {
+      const std::ptrdiff_t full = by_cols ? n : m;
+      const std::ptrdiff_t lo = std::min(full, tiles * p0 / parts * unit);
+      const std::ptrdiff_t hi = std::min(full, tiles * p1 / parts * unit);
+      if (hi <= lo) return;
+      if (by_cols)
+        sg::sgemm(m, hi - lo, k, alpha, a, ars, acs, b + lo * bcs, brs, bcs, beta, c + lo, ldc);
+      else
+        sg::sgemm(hi - lo, n, k, alpha, a + lo * ars, ars, acs, b, brs, bcs, beta, c + lo * ldc,
+                  ldc);
+    });
+  }
+#endif
 
   /// Runs f(begin, end, chunk) over [0, n) on the global thread pool.
   template <class F>

@@ -1,0 +1,293 @@
+/// @file
+/// A packed single-precision GEMM with an AVX-512 micro-kernel (the BLIS/GotoBLAS scheme):
+/// C = alpha·op(A)·op(B) + beta·C for row-major C, any strides for A and B.
+///
+/// Loops, outer to inner: k in blocks of kKC (B's kKC × n block packed into kNR-wide panels),
+/// m in blocks of kMC (A's kMC × kKC block packed into kMR-tall panels, L2-resident), the B
+/// panels (kKC × kNR, L1-resident), the A panels, then the kMR × kNR micro-kernel that keeps
+/// its 2·kMR zmm accumulators in registers over the whole kKC depth. Panels are zero-padded, so
+/// the kernel always runs full tiles and only its store is masked at the edges.
+///
+/// Packing transposes 16 × 16 blocks in registers where the source is strided the wrong way
+/// (A not transposed, B transposed: the x·Wᵀ of Linear), so that no case is a scalar gather.
+/// Workspaces are thread-local and grow-only: no allocation in steady state.
+///
+/// Only compiled when __AVX512F__ is defined (GMAP_HAS_SGEMM_AVX512 then is 1); backend::Cpu
+/// uses it for float and keeps Eigen for other scalars and other targets.
+#pragma once
+
+#if defined(__AVX512F__)
+#define GMAP_HAS_SGEMM_AVX512 1
+
+#include <immintrin.h>
+
+#include <algorithm>
+#include <cstddef>
+#include <cstdlib>
+#include <new>
+
+// GCC 12 warns inside its own avx512fintrin.h that the masked loads use an uninitialized
+// pass-through operand (a false positive for maskz loads); keep the warning out of users' builds.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#endif
+
+namespace gmap::detail::avx512 {
+
+using index = std::ptrdiff_t;
+
+inline constexpr int kMR = 12;   ///< micro-tile rows (broadcast from packed A)
+inline constexpr int kNR = 32;   ///< micro-tile columns (two zmm of packed B)
+inline constexpr int kKC = 256;  ///< depth of a packed block
+inline constexpr int kMC = 144;  ///< rows of a packed A block (multiple of kMR)
+
+/// Grow-only, 64-byte aligned float storage.
+class AlignedBuffer {
+ public:
+  AlignedBuffer() = default;
+  AlignedBuffer(const AlignedBuffer&) = delete;
+  AlignedBuffer& operator=(const AlignedBuffer&) = delete;
+  AlignedBuffer(AlignedBuffer&& o) noexcept : p_(o.p_), cap_(o.cap_) { o.p_ = nullptr, o.cap_ = 0; }
+  AlignedBuffer& operator=(AlignedBuffer&& o) noexcept {
+    std::swap(p_, o.p_);
+    std::swap(cap_, o.cap_);
+    return *this;
+  }
+  ~AlignedBuffer() { std::free(p_); }
+  /// At least n floats (contents unspecified after a growth).
+  float* ensure(std::size_t n) {
+    if (n > cap_) {
+      std::free(p_);
+      p_ = nullptr;
+      cap_ = 0;
+      const std::size_t bytes = (n * sizeof(float) + 63) / 64 * 64;
+      p_ = static_cast<float*>(std::aligned_alloc(64, bytes));
+      if (!p_) throw std::bad_alloc();
+      cap_ = n;
+    }
+    return p_;
+  }
+  float* data() const { return p_; }
+
+ private:
+  float* p_ = nullptr;
+  std::size_t cap_ = 0;
+};
+
+/// Per-thread workspaces: 0 packed A, 1 packed B, 2.. free for callers (attention).
+inline AlignedBuffer& thread_buffer(int which) {
+  thread_local AlignedBuffer buffers[4];
+  return buffers[which];
+}
+
+inline __mmask16 mask_first(index count) {
+  return count >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << unsigned(count)) - 1u);
+}
+
+/// In-register transpose of a 16 × 16 float block: r[i] lane j becomes r[j] lane i.
+inline void transpose16(__m512 r[16]) {
+  __m512 t[16];
+  for (int i = 0; i < 16; i += 2) {
+    t[i] = _mm512_unpacklo_ps(r[i], r[i + 1]);
+    t[i + 1] = _mm512_unpackhi_ps(r[i], r[i + 1]);
+  }
+  for (int i = 0; i < 16; i += 4) {
+    r[i] = _mm512_shuffle_ps(t[i], t[i + 2], _MM_SHUFFLE(1, 0, 1, 0));
+    r[i + 1] = _mm512_shuffle_ps(t[i], t[i + 2], _MM_SHUFFLE(3, 2, 3, 2));
+    r[i + 2] = _mm512_shuffle_ps(t[i + 1], t[i + 3], _MM_SHUFFLE(1, 0, 1, 0));
+    r[i + 3] = _mm512_shuffle_ps(t[i + 1], t[i + 3], _MM_SHUFFLE(3, 2, 3, 2));
+  }
+  for (int i = 0; i < 4; ++i) {
+    t[i] = _mm512_shuffle_f32x4(r[i], r[i + 4], 0x88);
+    t[i + 4] = _mm512_shuffle_f32x4(r[i], r[i + 4], 0xdd);
+    t[i + 8] = _mm512_shuffle_f32x4(r[i + 8], r[i + 12], 0x88);
+    t[i + 12] = _mm512_shuffle_f32x4(r[i + 8], r[i + 12], 0xdd);
+  }
+  for (int i = 0; i < 8; ++i) {
+    r[i] = _mm512_shuffle_f32x4(t[i], t[i + 8], 0x88);
+    r[i + 8] = _mm512_shuffle_f32x4(t[i], t[i + 8], 0xdd);
+  }
+}
+
+/// Packs op(A)[0:mc, 0:kc] (element (i, p) at a[i·rs + p·cs]) into kMR-row panels: panel q
+/// holds rows q·kMR.. as kc consecutive groups of kMR floats (zero rows past mc).
+inline void pack_a(index mc, index kc, const float* a, index rs, index cs, float* pa) {
+  const __mmask16 mr_mask = mask_first(kMR);
+  for (index i0 = 0; i0 < mc; i0 += kMR, pa += kMR * kc) {
+    const index mr = std::min<index>(kMR, mc - i0);
+    const float* ai = a + i0 * rs;
+    if (cs == 1) {  // rows contiguous along p: transpose 16 × 16 blocks
+      for (index p0 = 0; p0 < kc; p0 += 16) {
+        const index kk = std::min<index>(16, kc - p0);
+        const __mmask16 km = mask_first(kk);
+        __m512 r[16];
+        for (int i = 0; i < 16; ++i)
+          r[i] = i < mr ? _mm512_maskz_loadu_ps(km, ai + i * rs + p0) : _mm512_setzero_ps();
+        transpose16(r);
+        for (index q = 0; q < kk; ++q) _mm512_mask_storeu_ps(pa + (p0 + q) * kMR, mr_mask, r[q]);
+      }
+    } else if (rs == 1) {  // columns contiguous along i: copy kMR at a time
+      const __mmask16 m = mask_first(mr);
+      for (index p = 0; p < kc; ++p)
+        _mm512_mask_storeu_ps(pa + p * kMR, mr_mask, _mm512_maskz_loadu_ps(m, ai + p * cs));
+    } else {
+      for (index p = 0; p < kc; ++p)
+        for (index i = 0; i < kMR; ++i) pa[p * kMR + i] = i < mr ? ai[i * rs + p * cs] : 0.0f;
+    }
+  }
+}
+
+/// Packs op(B)[0:kc, 0:nc] (element (p, j) at b[p·rs + j·cs]) into kNR-column panels: panel q
+/// holds columns q·kNR.. as kc consecutive rows of kNR floats (zero columns past nc).
+inline void pack_b(index kc, index nc, const float* b, index rs, index cs, float* pb) {
+  for (index j0 = 0; j0 < nc; j0 += kNR, pb += kNR * kc) {
+    const index nr = std::min<index>(kNR, nc - j0);
+    const float* bj = b + j0 * cs;
+    if (cs == 1) {  // rows contiguous along j
+      const __mmask16 m0 = mask_first(nr), m1 = mask_first(std::max<index>(0, nr - 16));
+      for (index p = 0; p < kc; ++p) {
+        _mm512_store_ps(pb + p * kNR, _mm512_maskz_loadu_ps(m0, bj + p * rs));
+        _mm512_store_ps(pb + p * kNR + 16, _mm512_maskz_loadu_ps(m1, bj + p * rs + 16));
+      }
+    } else if (rs == 1) {  // columns contiguous along p (Bᵀ stored row-major): transpose
+      for (int h = 0; h < kNR; h += 16) {
+        const index cols = std::max<index>(0, std::min<index>(16, nr - h));
+        for (index p0 = 0; p0 < kc; p0 += 16) {
+          const index kk = std::min<index>(16, kc - p0);
+          const __mmask16 km = mask_first(kk);
+          __m512 r[16];
+          for (int j = 0; j < 16; ++j)
+            r[j] =
+                j < cols ? _mm512_maskz_loadu_ps(km, bj + (h + j) * cs + p0) : _mm512_setzero_ps();
+          transpose16(r);
+          for (index q = 0; q < kk; ++q) _mm512_store_ps(pb + (p0 + q) * kNR + h, r[q]);
+        }
+      }
+    } else {
+      for (index p = 0; p < kc; ++p)
+        for (index j = 0; j < kNR; ++j) pb[p * kNR + j] = j < nr ? bj[p * rs + j * cs] : 0.0f;
+    }
+  }
+}
+
+/// C[0:mr, 0:nr] = alpha·(Ã·B̃) + beta·C for one packed kMR × kc panel Ã and kc × kNR panel B̃;
+/// beta = 0 never reads C (NaN there is ignored).
+inline void micro_kernel(index kc, const float* __restrict pa, const float* __restrict pb, float* c,
+                         index ldc, float alpha, float beta, index mr, index nr) {
+  __m512 c0[kMR], c1[kMR];
+  for (int i = 0; i < kMR; ++i) c0[i] = c1[i] = _mm512_setzero_ps();
+  for (index p = 0; p < kc; ++p) {
+    const __m512 b0 = _mm512_load_ps(pb), b1 = _mm512_load_ps(pb + 16);
+    for (int i = 0; i < kMR; ++i) {
+      const __m512 a = _mm512_set1_ps(pa[i]);
+      c0[i] = _mm512_fmadd_ps(a, b0, c0[i]);
+      c1[i] = _mm512_fmadd_ps(a, b1, c1[i]);
+    }
+    pa += kMR;
+    pb += kNR;
+  }
+  const __m512 va = _mm512_set1_ps(alpha), vb = _mm512_set1_ps(beta);
+  if (mr == kMR && nr == kNR) {
+    for (int i = 0; i < kMR; ++i) {
+      float* ci = c + i * ldc;
+      if (beta == 0.0f) {
+        _mm512_storeu_ps(ci, _mm512_mul_ps(va, c0[i]));
+        _mm512_storeu_ps(ci + 16, _mm512_mul_ps(va, c1[i]));
+      } else if (beta == 1.0f) {
+        _mm512_storeu_ps(ci, _mm512_fmadd_ps(va, c0[i], _mm512_loadu_ps(ci)));
+        _mm512_storeu_ps(ci + 16, _mm512_fmadd_ps(va, c1[i], _mm512_loadu_ps(ci + 16)));
+      } else {
+        _mm512_storeu_ps(ci, _mm512_fmadd_ps(va, c0[i], _mm512_mul_ps(vb, _mm512_loadu_ps(ci))));
+        _mm512_storeu_ps(ci + 16,
+                         _mm512_fmadd_ps(va, c1[i], _mm512_mul_ps(vb, _mm512_loadu_ps(ci + 16))));
+      }
+    }
+    return;
+  }
+  const __mmask16 m0 = mask_first(nr), m1 = mask_first(std::max<index>(0, nr - 16));
+  for (int i = 0; i < kMR; ++i) {
+    if (i >= mr) break;
+    float* ci = c + i * ldc;
+    __m512 r0 = _mm512_mul_ps(va, c0[i]), r1 = _mm512_mul_ps(va, c1[i]);
+    if (beta != 0.0f) {
+      r0 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m0, ci), r0);
+      r1 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m1, ci + 16), r1);
+    }
+    _mm512_mask_storeu_ps(ci, m0, r0);
+    _mm512_mask_storeu_ps(ci + 16, m1, r1);
+  }
+}
+
+/// C = alpha·op(A)·B̃ + beta·C for one packed kc × n block B̃ (layout of pack_b), the rows of op(A)
+/// given by (a, rs, cs), k-offset already applied. Packs A blocks into thread_buffer(0).
+inline void macro_block(index m, index n, index kc, float alpha, const float* a, index ars,
+                        index acs, const float* pb, float beta, float* c, index ldc) {
+  float* pa = thread_buffer(0).ensure(std::size_t(kMC) * kKC);
+  for (index ic = 0; ic < m; ic += kMC) {
+    const index mc = std::min<index>(kMC, m - ic);
+    pack_a(mc, kc, a + ic * ars, ars, acs, pa);
+    for (index jr = 0; jr < n; jr += kNR) {
+      const float* pbj = pb + (jr / kNR) * kc * kNR;
+      const index nr = std::min<index>(kNR, n - jr);
+      for (index ir = 0; ir < mc; ir += kMR)
+        micro_kernel(kc, pa + (ir / kMR) * kc * kMR, pbj, c + (ic + ir) * ldc + jr, ldc, alpha,
+                     beta, std::min<index>(kMR, mc - ir), nr);
+    }
+  }
+}
+
+/// C *= beta (beta = 0 writes zeros, ignoring NaN) for an m × n row-major C.
+inline void scale_c(index m, index n, float beta, float* c, index ldc) {
+  for (index i = 0; i < m; ++i)
+    for (index j = 0; j < n; ++j) c[i * ldc + j] = beta == 0.0f ? 0.0f : beta * c[i * ldc + j];
+}
+
+/// Single-threaded C = alpha·op(A)·op(B) + beta·C.
+/// op(A) is m × k with (i, p) at a[i·ars + p·acs]; op(B) is k × n with (p, j) at
+/// b[p·brs + j·bcs]; C is m × n row-major with row stride ldc and must not alias A or B.
+inline void sgemm(index m, index n, index k, float alpha, const float* a, index ars, index acs,
+                  const float* b, index brs, index bcs, float beta, float* c, index ldc) {
+  if (m <= 0 || n <= 0) return;
+  if (k <= 0 || alpha == 0.0f) return scale_c(m, n, beta, c, ldc);
+  const index n_pad = (n + kNR - 1) / kNR * kNR;
+  float* pb = thread_buffer(1).ensure(std::size_t(std::min<index>(k, kKC)) * n_pad);
+  for (index pc = 0; pc < k; pc += kKC) {
+    const index kc = std::min<index>(kKC, k - pc);
+    pack_b(kc, n, b + pc * brs, brs, bcs, pb);
+    macro_block(m, n, kc, alpha, a + pc * acs, ars, acs, pb, pc == 0 ? beta : 1.0f, c, ldc);
+  }
+}
+
+/// op(B) (k × n) packed once for many products with it (e.g. the keys of one attention head
+/// against every query block). Reuse one object to avoid allocation.
+struct PackedB {
+  AlignedBuffer buffer;
+  index k = 0, n = 0, n_pad = 0;
+  /// Packs op(B), (p, j) at b[p·rs + j·cs].
+  void pack(index k_, index n_, const float* b, index rs, index cs) {
+    k = k_, n = n_, n_pad = (n + kNR - 1) / kNR * kNR;
+    float* pb = buffer.ensure(std::size_t(std::max<index>(k, 1)) * n_pad);
+    for (index pc = 0; pc < k; pc += kKC)
+      pack_b(std::min<index>(kKC, k - pc), n, b + pc * rs, rs, cs, pb + pc * n_pad);
+  }
+};
+
+/// Single-threaded C = alpha·op(A)·B + beta·C with B packed by PackedB::pack (m × B.n result).
+inline void sgemm_packed(index m, float alpha, const float* a, index ars, index acs,
+                         const PackedB& b, float beta, float* c, index ldc) {
+  if (m <= 0 || b.n <= 0) return;
+  if (b.k <= 0 || alpha == 0.0f) return scale_c(m, b.n, beta, c, ldc);
+  for (index pc = 0; pc < b.k; pc += kKC)
+    macro_block(m, b.n, std::min<index>(kKC, b.k - pc), alpha, a + pc * acs, ars, acs,
+                b.buffer.data() + pc * b.n_pad, pc == 0 ? beta : 1.0f, c, ldc);
+}
+
+}  // namespace gmap::detail::avx512
+
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
+
+#endif  // __AVX512F__

@@ -1,0 +1,250 @@
+// The AVX-512 GEMM (backend/detail/sgemm_avx512.hpp), compiled with -march=native: checked
+// against a naive double-accumulating oracle over many shapes (edges of every blocking size),
+// all four transpose combinations, alpha/beta, and strided sub-blocks; then through
+// backend::Cpu::gemm with Eigen blocks, column-major operands and the threaded split.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <iterator>
+#include <limits>
+#include <random>
+#include <tuple>
+
+#include "gmap/backend/cpu.hpp"
+#include "gmap/backend/reference.hpp"
+#include "gmap/core/tolerance.hpp"
+
+namespace {
+
+using Mf = gmap::RowMatrix<float>;
+using Idx = std::ptrdiff_t;  // not `index`: POSIX declares ::index
+
+bool cpu_has_avx512() { return __builtin_cpu_supports("avx512f"); }
+
+// Fills with uniform values in [-1, 1).
+template <class M>
+void fill(M& m, std::mt19937& rng) {
+  std::uniform_real_distribution<float> u(-1, 1);
+  for (Idx i = 0; i < m.rows(); ++i)
+    for (Idx j = 0; j < m.cols(); ++j) m(i, j) = u(rng);
+}
+
+// Oracle: C = alpha·op(A)·op(B) + beta·C in double, with the per-element error bound of a float
+// dot product of length k: |error| ≤ γ·(|alpha|·Σ_p |a_ip·b_pj| + |beta·c_ij|), γ = (k + 2)·eps.
+struct Oracle {
+  Eigen::MatrixXd value, bound;
+};
+template <class MA, class MB, class MC>
+Oracle oracle(const MA& A, bool ta, const MB& B, bool tb, float alpha, float beta, const MC& C) {
+  const Idx m = C.rows(), n = C.cols(), k = ta ? A.rows() : A.cols();
+  Oracle o{Eigen::MatrixXd(m, n), Eigen::MatrixXd(m, n)};
+  for (Idx i = 0; i < m; ++i)
+    for (Idx j = 0; j < n; ++j) {
+      double s = 0, a = 0;
+      for (Idx p = 0; p < k; ++p) {
+        const double x = double(ta ? A(p, i) : A(i, p)) * double(tb ? B(j, p) : B(p, j));
+        s += x;
+        a += std::abs(x);
+      }
+      const double c = beta == 0 ? 0.0 : double(beta) * double(C(i, j));
+      o.value(i, j) = double(alpha) * s + c;
+      o.bound(i, j) = double(k + 2) * gmap::tol<float>::eps() * (std::abs(alpha) * a + std::abs(c));
+    }
+  return o;
+}
+template <class MC>
+::testing::AssertionResult close(const MC& C, const Oracle& o) {
+  for (Idx i = 0; i < C.rows(); ++i)
+    for (Idx j = 0; j < C.cols(); ++j) {
+      const double e = std::abs(double(C(i, j)) - o.value(i, j));
+      if (!(e <= o.bound(i, j) + 1e-30))
+        return ::testing::AssertionFailure()
+               << "C(" << i << ", " << j << ") = " << C(i, j) << ", expected " << o.value(i, j)
+               << " (error " << e << " > bound " << o.bound(i, j) << ")";
+    }
+  return ::testing::AssertionSuccess();
+}
+
+}  // namespace
+
+#if defined(GMAP_HAS_SGEMM_AVX512)
+namespace sg = gmap::detail::avx512;
+
+TEST(SgemmAvx512, Transpose16) {
+  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  alignas(64) float in[16][16], out[16][16];
+  for (int i = 0; i < 16; ++i)
+    for (int j = 0; j < 16; ++j) in[i][j] = float(i * 16 + j);
+  __m512 r[16];
+  for (int i = 0; i < 16; ++i) r[i] = _mm512_load_ps(in[i]);
+  sg::transpose16(r);
+  for (int i = 0; i < 16; ++i) _mm512_store_ps(out[i], r[i]);
+  for (int i = 0; i < 16; ++i)
+    for (int j = 0; j < 16; ++j) EXPECT_EQ(out[i][j], in[j][i]) << i << "," << j;
+}
+
+// Raw pointer API on strided sub-blocks of larger matrices: every shape on both sides of the
+// micro-tile (12 × 32), the packing blocks (16, kMC = 144, kKC = 256) and tiny sizes.
+TEST(SgemmAvx512, MatchesOracleOverShapesTransposesAndStrides) {
+  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  std::mt19937 rng(42);
+  const int edges[] = {1, 2, 5, 11, 12, 13, 15, 16, 17, 31, 32, 33, 47, 63, 64, 65, 143, 145, 257};
+  std::uniform_int_distribution<int> pick(0, int(std::size(edges)) - 1);
+  const float alphas[] = {1.0f, -0.75f, 2.0f};
+  const float betas[] = {0.0f, 1.0f, -0.5f};
+  int cases = 0;
+  for (int trial = 0; trial < 240; ++trial) {
+    const Idx m = edges[pick(rng)], n = edges[pick(rng)], k = edges[pick(rng)];
+    if (double(m) * n * k > 4e6) continue;  // keep the double oracle quick
+    const bool ta = trial & 1, tb = trial & 2;
+    const float alpha = alphas[trial % 3], beta = betas[(trial / 3) % 3];
+    // Operands are sub-blocks at an offset inside larger matrices (outer strides ≠ widths).
+    Mf Abig((ta ? k : m) + 3, (ta ? m : k) + 5), Bbig((tb ? n : k) + 2, (tb ? k : n) + 7);
+    Mf Cbig(m + 4, n + 9);
+    fill(Abig, rng);
+    fill(Bbig, rng);
+    fill(Cbig, rng);
+    if (beta == 0.0f) Cbig.setConstant(std::numeric_limits<float>::quiet_NaN());
+    const Mf Cbefore = Cbig;
+    auto A = Abig.block(1, 2, ta ? k : m, ta ? m : k);
+    auto B = Bbig.block(2, 3, tb ? n : k, tb ? k : n);
+    auto C = Cbig.block(3, 4, m, n);
+    const Oracle o = oracle(A, ta, B, tb, alpha, beta, C);
+    const Idx lda = Abig.cols(), ldb = Bbig.cols();
+    sg::sgemm(m, n, k, alpha, A.data(), ta ? 1 : lda, ta ? lda : 1, B.data(), tb ? 1 : ldb,
+              tb ? ldb : 1, beta, C.data(), Cbig.cols());
+    ASSERT_TRUE(close(C, o)) << "m=" << m << " n=" << n << " k=" << k << " ta=" << ta
+                             << " tb=" << tb << " alpha=" << alpha << " beta=" << beta;
+    // Nothing outside C was written (NaN compares unequal, so compare bit patterns).
+    for (Idx i = 0; i < Cbig.rows(); ++i)
+      for (Idx j = 0; j < Cbig.cols(); ++j)
+        if (i < 3 || i >= 3 + m || j < 4 || j >= 4 + n) {
+          ASSERT_EQ(std::memcmp(&Cbig(i, j), &Cbefore(i, j), sizeof(float)), 0)
+              << "wrote outside C at " << i << "," << j;
+        }
+    ++cases;
+  }
+  EXPECT_GT(cases, 150);
+}
+
+// A general stride on both sides (neither unit): the scalar packing branch.
+TEST(SgemmAvx512, GeneralStridesUseTheScalarPacking) {
+  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  std::mt19937 rng(5);
+  const Idx m = 29, n = 37, k = 41;
+  Mf Abig(2 * m, 3 * k), Bbig(2 * k, 2 * n), C(m, n);
+  fill(Abig, rng);
+  fill(Bbig, rng);
+  fill(C, rng);
+  // op(A)(i, p) = Abig(2i, 3p), op(B)(p, j) = Bbig(2p, 2j)
+  Eigen::Map<const Mf, 0, Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>> A(
+      Abig.data(), m, k, Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>(2 * Abig.cols(), 3));
+  Eigen::Map<const Mf, 0, Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>> B(
+      Bbig.data(), k, n, Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>(2 * Bbig.cols(), 2));
+  const Oracle o = oracle(A, false, B, false, 1.5f, 0.25f, C);
+  sg::sgemm(m, n, k, 1.5f, Abig.data(), 2 * Abig.cols(), 3, Bbig.data(), 2 * Bbig.cols(), 2, 0.25f,
+            C.data(), n);
+  EXPECT_TRUE(close(C, o));
+}
+
+TEST(SgemmAvx512, PackedBMatchesOracleAndIsReusable) {
+  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  std::mt19937 rng(9);
+  sg::PackedB packed;
+  for (Idx k : {1, 64, 300})
+    for (bool tb : {false, true}) {
+      const Idx n = 77, m = 50;
+      Mf A(m, k), B = tb ? Mf(n, k) : Mf(k, n), C(m, n);
+      fill(A, rng);
+      fill(B, rng);
+      fill(C, rng);
+      packed.pack(k, n, B.data(), tb ? 1 : n, tb ? k : 1);
+      const Oracle o = oracle(A, false, B, tb, 0.5f, 1.0f, C);
+      sg::sgemm_packed(m, 0.5f, A.data(), k, 1, packed, 1.0f, C.data(), n);
+      EXPECT_TRUE(close(C, o)) << "k=" << k << " tb=" << tb;
+    }
+}
+
+TEST(SgemmAvx512, ZeroDepthScalesC) {
+  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  Mf C = Mf::Constant(3, 4, 2.0f);
+  sg::sgemm(3, 4, 0, 1.0f, nullptr, 0, 1, nullptr, 4, 1, 0.5f, C.data(), 4);
+  EXPECT_TRUE((C.array() == 1.0f).all());
+  C.setConstant(std::numeric_limits<float>::quiet_NaN());
+  sg::sgemm(3, 4, 0, 1.0f, nullptr, 0, 1, nullptr, 4, 1, 0.0f, C.data(), 4);
+  EXPECT_TRUE((C.array() == 0.0f).all());
+}
+#endif  // GMAP_HAS_SGEMM_AVX512
+
+// This binary is built with -march=native: on an AVX-512 machine backend::Cpu must take the
+// AVX-512 path (otherwise the tests above would be vacuous).
+TEST(SgemmAvx512, CompiledInWhenTheCpuHasIt) {
+  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+#if !defined(GMAP_HAS_SGEMM_AVX512)
+  ADD_FAILURE() << "-march=native on an AVX-512 CPU but GMAP_HAS_SGEMM_AVX512 is not defined";
+#endif
+}
+
+// Through backend::Cpu::gemm (what the layers call): Eigen blocks, column-major operands and
+// results, and sizes above the threading threshold.
+TEST(CpuGemmNative, EigenOperandsOfEveryLayout) {
+  std::mt19937 rng(3);
+  using Mc = Eigen::MatrixXf;  // column-major
+  for (auto [m, n, k] : {std::tuple<Idx, Idx, Idx>{7, 9, 5},
+                         {150, 70, 260},
+                         {300, 200, 100},
+                         {65, 1, 33},
+                         {1, 90, 40}})
+    for (int ta = 0; ta < 2; ++ta)
+      for (int tb = 0; tb < 2; ++tb) {
+        Mf A = ta ? Mf(k, m) : Mf(m, k), B = tb ? Mf(n, k) : Mf(k, n);
+        fill(A, rng);
+        fill(B, rng);
+        // Row-major C block of a larger matrix.
+        Mf Cbig(m + 2, n + 3);
+        fill(Cbig, rng);
+        auto C = Cbig.block(1, 2, m, n);
+        Oracle o = oracle(A, ta, B, tb, 0.5f, 2.0f, C);
+        gmap::backend::Cpu::gemm(A, bool(ta), B, bool(tb), 0.5f, 2.0f, C);
+        EXPECT_TRUE(close(C, o)) << m << "x" << n << "x" << k << " ta=" << ta << " tb=" << tb;
+        // Column-major A, B and C.
+        Mc Ac = A, Bc = B, Cc(m, n);
+        fill(Cc, rng);
+        o = oracle(Ac, ta, Bc, tb, -1.0f, 0.5f, Cc);
+        gmap::backend::Cpu::gemm(Ac, bool(ta), Bc, bool(tb), -1.0f, 0.5f, Cc);
+        EXPECT_TRUE(close(Cc, o)) << "column-major " << m << "x" << n << "x" << k;
+        // beta = 0 ignores NaN.
+        Mf Cn = Mf::Constant(m, n, std::numeric_limits<float>::quiet_NaN());
+        o = oracle(A, ta, B, tb, 1.0f, 0.0f, Cn);
+        gmap::backend::Cpu::gemm(A, bool(ta), B, bool(tb), 1.0f, 0.0f, Cn);
+        EXPECT_TRUE(close(Cn, o)) << "beta=0 " << m << "x" << n << "x" << k;
+      }
+}
+
+// Typed: float (AVX-512 path) and double (Eigen) agree with Reference on the threaded shapes
+// that the attention and MLP use, scaled down.
+template <class T>
+class CpuGemmNativeTyped : public ::testing::Test {};
+using Scalars = ::testing::Types<float, double>;
+TYPED_TEST_SUITE(CpuGemmNativeTyped, Scalars);
+TYPED_TEST(CpuGemmNativeTyped, MatchesReferenceOnLayerShapes) {
+  using S = TypeParam;
+  using M = gmap::RowMatrix<S>;
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> u(-1, 1);
+  auto rnd = [&](Idx r, Idx c) {
+    M x(r, c);
+    for (Idx i = 0; i < x.size(); ++i) x.data()[i] = S(u(rng));
+    return x;
+  };
+  for (auto [m, n, k] : {std::tuple<Idx, Idx, Idx>{128, 288, 96}, {128, 96, 384}, {64, 128, 16}})
+    for (int tb = 0; tb < 2; ++tb) {
+      M A = rnd(m, k), B = tb ? rnd(n, k) : rnd(k, n), C0 = rnd(m, n);
+      M Cr = C0, Cc = C0;
+      gmap::backend::Reference::gemm(A, false, B, bool(tb), S(1), S(1), Cr);
+      gmap::backend::Cpu::gemm(A, false, B, bool(tb), S(1), S(1), Cc);
+      const S tol = S(k) * gmap::tol<S>::eps() * 8;  // k accumulations of O(1) terms
+      EXPECT_LE((Cc - Cr).cwiseAbs().maxCoeff(), tol);
+    }
+}
