@@ -14,12 +14,8 @@
 #ifdef GMAP_HAS_NANOFLANN
 #include "gmap/geometry/knn_nanoflann.hpp"
 #endif
-#ifdef GMAP_BENCH_PCL
-#include <pcl/filters/farthest_point_sampling.h>
-#include <pcl/point_types.h>
-#endif
-#ifdef GMAP_BENCH_OPEN3D
-#include <open3d/geometry/PointCloud.h>
+#if defined(GMAP_BENCH_PCL) || defined(GMAP_BENCH_OPEN3D)
+#include "fps_anchors.hpp"
 #endif
 
 namespace {
@@ -109,33 +105,28 @@ BENCHMARK(BM_Fps_classic_loop)
     ->Args({65536, 4096})
     ->Unit(benchmark::kMillisecond);
 
-#ifdef GMAP_BENCH_PCL
-void BM_Fps_pcl(benchmark::State& st) {
+#if defined(GMAP_BENCH_PCL) || defined(GMAP_BENCH_OPEN3D)
+/// PCL (factory make_pcl_fps) or Open3D (make_open3d_fps), same cloud and seed as gmap's.
+template <std::unique_ptr<anchors::FpsAnchor> (*Make)(const float*, long)>
+void BM_Fps_anchor(benchmark::State& st) {
   Cloud P = cabinet(st.range(0), 1);
-  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
-  for (Eigen::Index i = 0; i < P.rows(); ++i) cloud->push_back({P(i, 0), P(i, 1), P(i, 2)});
-  pcl::FarthestPointSampling<pcl::PointXYZ> fps;
-  fps.setInputCloud(cloud);
-  fps.setSample(unsigned(st.range(1)));
-  fps.setSeed(0);
-  pcl::PointCloud<pcl::PointXYZ> out;
-  for (auto _ : st) fps.filter(out);
+  auto fps = Make(P.data(), long(P.rows()));
+  for (auto _ : st) fps->run(long(st.range(1)));
 }
-BENCHMARK(BM_Fps_pcl)
+#endif
+#ifdef GMAP_BENCH_PCL
+BENCHMARK_TEMPLATE(BM_Fps_anchor, anchors::make_pcl_fps)
+    ->Name("BM_Fps_pcl")
+    ->ArgNames({"N", "S"})
     ->Args({8192, 512})
     ->Args({8192, 2048})
     ->Args({65536, 4096})
     ->Unit(benchmark::kMillisecond);
 #endif
 #ifdef GMAP_BENCH_OPEN3D
-void BM_Fps_open3d(benchmark::State& st) {
-  Cloud P = cabinet(st.range(0), 1);
-  open3d::geometry::PointCloud cloud;
-  for (Eigen::Index i = 0; i < P.rows(); ++i) cloud.points_.emplace_back(P(i, 0), P(i, 1), P(i, 2));
-  for (auto _ : st)
-    benchmark::DoNotOptimize(cloud.FarthestPointDownSample(std::size_t(st.range(1))));
-}
-BENCHMARK(BM_Fps_open3d)
+BENCHMARK_TEMPLATE(BM_Fps_anchor, anchors::make_open3d_fps)
+    ->Name("BM_Fps_open3d")
+    ->ArgNames({"N", "S"})
     ->Args({8192, 512})
     ->Args({8192, 2048})
     ->Args({65536, 4096})
