@@ -254,17 +254,23 @@ BENCHMARK(BM_FeaturePropagation_nanoflann)
 
 // ---- the paper's full three-scale patching (eq. 2) of 8192 points ----
 void BM_MultiScalePatches_gmap(benchmark::State& st) {
+  const unsigned threads = unsigned(st.range(0));
   Cloud P = cabinet(8192, 4);
   gmap::MultiScalePatches<float> out;
   gmap::PatchWorkspace<float> ws;
   const std::vector<gmap::PatchScale> scales{{512, 32}, {256, 8}, {64, 8}};
-  gmap::multi_scale_patches(P, scales, out, ws);
+  gmap::multi_scale_patches(P, scales, out, ws, 0, threads);
   for (auto _ : st) {
-    gmap::multi_scale_patches(P, scales, out, ws);
+    gmap::multi_scale_patches(P, scales, out, ws, 0, threads);
     benchmark::DoNotOptimize(out.scales[2].neighbors.data());
   }
 }
-BENCHMARK(BM_MultiScalePatches_gmap)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_MultiScalePatches_gmap)
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 

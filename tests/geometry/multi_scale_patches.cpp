@@ -69,6 +69,21 @@ TYPED_TEST(Patches, ReuseAllocatesNothingNew) {
   EXPECT_TRUE(out.scales[1].neighbors == copy);
 }
 
+TYPED_TEST(Patches, ThreadCountDoesNotChangeTheResult) {
+  using Scalar = TypeParam;
+  auto P = oracle::box_surface<Scalar>(8192, 4);
+  const std::vector<gmap::PatchScale> scales{{512, 32}, {256, 8}, {64, 8}};
+  gmap::MultiScalePatches<Scalar> one, two;
+  gmap::PatchWorkspace<Scalar> ws;
+  gmap::multi_scale_patches(P, scales, one, ws, 0, 1);
+  gmap::multi_scale_patches(P, scales, two, ws, 0, 2);
+  for (std::size_t i = 0; i < scales.size(); ++i) {
+    EXPECT_TRUE(one.scales[i].center_indices == two.scales[i].center_indices) << i;
+    EXPECT_TRUE(one.scales[i].neighbors == two.scales[i].neighbors) << i;
+    EXPECT_TRUE(one.scales[i].relative == two.scales[i].relative) << i;
+  }
+}
+
 TYPED_TEST(Patches, SmallAndDegenerateClouds) {
   using Scalar = TypeParam;
   // m = #P and k = #P at every level.

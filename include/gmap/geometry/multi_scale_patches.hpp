@@ -56,11 +56,12 @@ struct PatchWorkspace {
 /// @param[out] out     the patches; storage reused
 /// @param[in,out] ws   scratch memory
 /// @param[in]  seed    FPS seed at every scale (index into Cᵢ₋₁; must be < mᵢ₋₁ for all i)
+/// @param[in]  threads threads for the KNN searches (0: automatic; FPS is serial)
 /// @throws gmap::invalid_argument for a bad cloud, no scales, or sizes outside those ranges
 template <class DerivedP, class Scalar>
 void multi_scale_patches(const Eigen::MatrixBase<DerivedP>& P,
                          const std::vector<PatchScale>& scales, MultiScalePatches<Scalar>& out,
-                         PatchWorkspace<Scalar>& ws, Eigen::Index seed = 0) {
+                         PatchWorkspace<Scalar>& ws, Eigen::Index seed = 0, unsigned threads = 0) {
   constexpr const char* fn = "multi_scale_patches";
   detail::check_cloud(fn, "P", P);
   if (scales.empty())
@@ -93,7 +94,9 @@ void multi_scale_patches(const Eigen::MatrixBase<DerivedP>& P,
       detail::geo_resize(L.centers, m, 3);
       for (Eigen::Index j = 0; j < m; ++j)
         for (int c = 0; c < 3; ++c) L.centers(j, c) = Scalar(C(L.center_indices(j), c));
-      knn(C, L.centers, k, L.neighbors, L.squared_distances, ws.knn);
+      KnnOptions ko;
+      ko.threads = threads;
+      knn(C, L.centers, k, L.neighbors, L.squared_distances, ws.knn, ko);
       detail::geo_resize(L.relative, m * k, 3);
       for (Eigen::Index j = 0; j < m; ++j)
         for (Eigen::Index t = 0; t < k; ++t)
