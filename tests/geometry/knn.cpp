@@ -5,7 +5,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdint>
 #include <numeric>
+#include <random>
+#include <vector>
 
 #include "geometry/oracle.hpp"
 #include "gmap/core/tolerance.hpp"
@@ -222,3 +226,37 @@ TYPED_TEST(Knn, ErrorPaths) {
   bad(2, 2) = -std::numeric_limits<Scalar>::infinity();
   expect_error([&] { gmap::knn(P, bad, 1); }, "inf in Q");
 }
+
+#ifdef GMAP_KNN_HAS_AVX512
+// The AVX-512 selection (native build only) against std::sort of the same keys, for every path:
+// the exact small lists (K ≤ 4), the lane extraction (5 ≤ K ≤ 64) and its fallback when one
+// lane holds most of the K best (every 8th candidate nearest), and the threshold path (K > 64).
+TEST(KnnAvx512, BlockSelectionMatchesSort) {
+  std::mt19937 rng(21);
+  std::uniform_real_distribution<float> u(0.f, 1.f);
+  for (Eigen::Index n : {1, 7, 8, 9, 64, 230, 1000})
+    for (Eigen::Index K : {1, 3, 4, 5, 8, 16, 32, 33, 64, 65, 128})
+      for (int layout = 0; layout < 3; ++layout) {
+        if (K > n) continue;
+        std::vector<float> d(static_cast<std::size_t>(n));
+        std::vector<Eigen::Index> ids(static_cast<std::size_t>(n));
+        for (Eigen::Index j = 0; j < n; ++j) {
+          ids[std::size_t(j)] = (j * 7919) % 100003;  // unique, not sorted
+          d[std::size_t(j)] = layout == 0   ? u(rng)
+                              : layout == 1 ? float(int(u(rng) * 4))  // many equal distances
+                                            : (j % 8 == 0 ? 0.f : 1.f) + u(rng) * 0.5f;
+        }
+        std::vector<std::uint64_t> want(static_cast<std::size_t>(n)),
+            got(static_cast<std::size_t>(K)), scratch(static_cast<std::size_t>(n) + 8);
+        for (Eigen::Index j = 0; j < n; ++j)
+          want[std::size_t(j)] =
+              gmap::detail::KnnKey<float>::make(d[std::size_t(j)], ids[std::size_t(j)]);
+        std::sort(want.begin(), want.end());
+        gmap::detail::knn_select_block_avx512(d.data(), ids.data(), n, K, scratch.data(),
+                                              got.data());
+        for (Eigen::Index k = 0; k < K; ++k)
+          ASSERT_EQ(got[std::size_t(k)], want[std::size_t(k)])
+              << "n " << n << " K " << K << " layout " << layout << " k " << k;
+      }
+}
+#endif

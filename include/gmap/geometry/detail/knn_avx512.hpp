@@ -113,6 +113,53 @@ inline void knn_select_large_avx512(const float* d, const Eigen::Index* ids, Eig
   std::copy(scratch, scratch + K, out);
 }
 
+/// Top-K by extraction from per-lane lists of length L > ⌈K/8⌉: the global minimum is taken K
+/// times from the lane heads. Exact unless a lane whose list was full (it may hold more than L
+/// candidates) had all L extracted: its next candidate is unknown, and false is returned.
+template <int L>
+inline bool knn_select_lanes_avx512(const float* d, const Eigen::Index* ids, Eigen::Index n,
+                                    Eigen::Index K, std::uint64_t* out) {
+  const __m512i none = _mm512_set1_epi64(-1);
+  __m512i a[L];
+  for (int l = 0; l < L; ++l) a[l] = none;
+  for (Eigen::Index j = 0; j < n; j += 8) knn_lane_insert<L>(a, knn_keys8_avx512(d, ids, j, n));
+  const __mmask8 full = _mm512_cmpneq_epu64_mask(a[L - 1], none);
+  __m512i taken = _mm512_setzero_si512();
+  const __m512i one = _mm512_set1_epi64(1);
+  for (Eigen::Index k = 0; k < K; ++k) {
+    const std::uint64_t mn = _mm512_reduce_min_epu64(a[0]);
+    out[k] = mn;
+    const __mmask8 hit = _mm512_cmpeq_epu64_mask(a[0], _mm512_set1_epi64(std::int64_t(mn)));
+    for (int l = 0; l + 1 < L; ++l) a[l] = _mm512_mask_mov_epi64(a[l], hit, a[l + 1]);
+    a[L - 1] = _mm512_mask_mov_epi64(a[L - 1], hit, none);
+    taken = _mm512_mask_add_epi64(taken, hit, taken, one);
+  }
+  return _mm512_mask_cmpeq_epi64_mask(full, taken, _mm512_set1_epi64(L)) == 0;
+}
+
+/// Lists of ⌈K/8⌉ + 6 keys per lane for 5 ≤ K ≤ 64 (a lane then rarely holds more of the K best).
+inline bool knn_select_lanes_dispatch(const float* d, const Eigen::Index* ids, Eigen::Index n,
+                                      Eigen::Index K, std::uint64_t* out) {
+  switch ((K + 7) / 8) {
+    case 1:
+      return knn_select_lanes_avx512<7>(d, ids, n, K, out);
+    case 2:
+      return knn_select_lanes_avx512<8>(d, ids, n, K, out);
+    case 3:
+      return knn_select_lanes_avx512<9>(d, ids, n, K, out);
+    case 4:
+      return knn_select_lanes_avx512<10>(d, ids, n, K, out);
+    case 5:
+      return knn_select_lanes_avx512<11>(d, ids, n, K, out);
+    case 6:
+      return knn_select_lanes_avx512<12>(d, ids, n, K, out);
+    case 7:
+      return knn_select_lanes_avx512<13>(d, ids, n, K, out);
+    default:
+      return knn_select_lanes_avx512<14>(d, ids, n, K, out);
+  }
+}
+
 /// The K (≤ 128) smallest (distance, index) keys of n ≥ K candidates, ascending, into out.
 /// @param d       n squared distances
 /// @param ids     n point indices (< 2^32)
@@ -131,6 +178,7 @@ inline void knn_select_block_avx512(const float* d, const Eigen::Index* ids, Eig
     default:
       break;
   }
+  if (K <= 64 && knn_select_lanes_dispatch(d, ids, n, K, out)) return;
   switch ((K + 7) / 8) {
     case 1:
       return knn_select_large_avx512<1>(d, ids, n, K, scratch, out);
