@@ -35,7 +35,7 @@ struct KnnOptions {
   KnnPolicy policy = KnnPolicy::automatic;  ///< search policy; the result never depends on it
   /// Threads over queries: 0 chooses automatically (the pool's threads for large problems).
   unsigned threads = 0;
-  /// Grid policy: target points per cell of the bounding box (0: automatic, clamp(K/3, 2, 12),
+  /// Grid policy: target points per cell of the bounding box (0: automatic, clamp(K/4, 2, 12),
   /// from a sweep in bench_geometry for K = 3, 16, 32). Only speed depends on it.
   Eigen::Index grid_occupancy = 0;
 };
@@ -83,10 +83,10 @@ void knn_check(const char* fn, const Eigen::MatrixBase<DerivedP>& P,
 }
 
 /// Default grid occupancy: a 3×3×3 block should hold a few times K points so that most queries
-/// are answered from their cell's block (bench_geometry's sweep: 2 for K = 3, 4–6 for K = 16,
-/// 10–16 for K = 32).
+/// are answered from their cell's block (a sweep with bench_geometry's clouds: 2 for K = 3,
+/// 2–4 for K = 16, 8–12 for K = 32).
 inline Eigen::Index knn_default_occupancy(Eigen::Index K) {
-  return std::clamp<Eigen::Index>(K / 3, 2, 12);
+  return std::clamp<Eigen::Index>(K / 4, 2, 12);
 }
 
 /// Selection buffer size per thread: room for K plus a batch of candidates between cuts.
