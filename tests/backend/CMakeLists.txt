@@ -5,8 +5,10 @@ gmap_add_test(test_backend_gemm gemm.cpp)
 include(CheckCXXCompilerFlag)
 check_cxx_compiler_flag(-march=native GMAP_CXX_ACCEPTS_MARCH_NATIVE)
 if(GMAP_CXX_ACCEPTS_MARCH_NATIVE)
-  gmap_add_test(test_backend_gemm_native gemm_native.cpp)
-  # -Wno-*uninitialized: GCC 12 false positives inside its avx512fintrin.h (Eigen's kernels).
-  target_compile_options(test_backend_gemm_native PRIVATE -march=native -Wno-maybe-uninitialized
-                         -Wno-uninitialized)
+  foreach(t gemm attention)
+    gmap_add_test(test_backend_${t}_native ${t}_native.cpp)
+    # -Wno-*uninitialized: GCC 12 false positives inside its avx512fintrin.h (Eigen's kernels).
+    target_compile_options(test_backend_${t}_native PRIVATE -march=native
+                           -Wno-maybe-uninitialized -Wno-uninitialized)
+  endforeach()
 endif()

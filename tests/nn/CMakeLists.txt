@@ -11,12 +11,31 @@ foreach(t ${_gmap_nn_layer_tests})
   endif()
 endforeach()
 
+# The same layer tests built with -march=native, so that the AVX-512 paths of backend::Cpu
+# (packed GEMM, fused attention, vectorized GELU/LayerNorm) run under the same oracles; the
+# default test flags select the portable Eigen paths.
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag(-march=native GMAP_CXX_ACCEPTS_MARCH_NATIVE)
+if(GMAP_CXX_ACCEPTS_MARCH_NATIVE)
+  foreach(t linear layer_norm elementwise multi_head_attention transformer)
+    gmap_add_test(test_nn_${t}_native ${t}.cpp)
+    # -Wno-*uninitialized: GCC 12 false positives inside its avx512fintrin.h (Eigen's kernels).
+    target_compile_options(test_nn_${t}_native PRIVATE -march=native -Wno-maybe-uninitialized
+                           -Wno-uninitialized)
+  endforeach()
+endif()
+
 # libtorch parity (test oracle only); skipped cleanly when libtorch is absent.
 if(GMAP_WITH_TORCH)
   find_package(Torch QUIET)
   if((Torch_FOUND OR TORCH_FOUND) AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/torch_parity.cpp)
     gmap_add_test(test_nn_torch_parity torch_parity.cpp LIBS ${TORCH_LIBRARIES})
     target_compile_options(test_nn_torch_parity PRIVATE -Wno-unused-parameter)
+    if(GMAP_CXX_ACCEPTS_MARCH_NATIVE)  # the AVX-512 GEMM, attention and GELU against libtorch
+      gmap_add_test(test_nn_torch_parity_native torch_parity.cpp LIBS ${TORCH_LIBRARIES})
+      target_compile_options(test_nn_torch_parity_native PRIVATE -Wno-unused-parameter
+                             -march=native -Wno-maybe-uninitialized -Wno-uninitialized)
+    endif()
   else()
     message(STATUS "gmap: libtorch not found; nn libtorch parity tests skipped")
   endif()

@@ -101,6 +101,20 @@ TEST(MultiHeadAttention, CpuMatchesReferenceAndFloatMatchesDouble) {
   gmap::test_nn::expect_same_results(cpu, dbl, x, f, f, tol, tol, 8);
 }
 
+// Sequences longer than the fused path's block of query rows (96 for T ≤ 1024), with a ragged
+// last block and T not a multiple of 16: blocks, tails and the dK/dV accumulation over blocks.
+TEST(MultiHeadAttention, CpuMatchesDoubleOnLongSequences) {
+  nn::MultiHeadAttention<float, Cpu> cpu(32, 2);
+  nn::MultiHeadAttention<double, Reference> dbl(32, 2);
+  gmap::test_nn::randomize(dbl, 12, -0.3, 0.3);
+  gmap::test_nn::copy_parameters(cpu, dbl);
+  const Md x = random_matrix(2 * 203, 32, 13);
+  auto f = [](auto& l, const auto& xx, auto& c) -> const auto& { return l.forward(xx, c, 2); };
+  // Softmax over 203 keys and 406-row parameter-gradient sums in float: eps^(1/2) ≈ 3.5e-4.
+  const double tol = gmap::tol<float>::eps_12();
+  gmap::test_nn::expect_same_results(cpu, dbl, x, f, f, tol, tol, 14);
+}
+
 TEST(MultiHeadAttention, LoadNamesAndErrors) {
   nn::MultiHeadAttention<float> mha(4, 2);
   mha.set_prefix("blocks.3.attn.");

@@ -80,6 +80,46 @@ struct Cpu {
     });
   }
 
+  /// C = op(A)·op(B) + 1·bias (bias: 1 × n, added to every row; Linear's x·Wᵀ + b). With the
+  /// AVX-512 GEMM the bias is added in the micro-kernel's store, so C is written once.
+  template <class Scalar, class DerivedA, class DerivedB, class DerivedBias, class DerivedC>
+  static void gemm_bias(const Eigen::MatrixBase<DerivedA>& A, bool transpose_a,
+                        const Eigen::MatrixBase<DerivedB>& B, bool transpose_b,
+                        const Eigen::MatrixBase<DerivedBias>& bias, DerivedC&& C) {
+    GMAP_ASSERT(bias.rows() == 1 && bias.cols() == C.cols(), "Cpu::gemm_bias: bias shape");
+#if defined(GMAP_HAS_SGEMM_AVX512)
+    using DA = std::remove_cvref_t<DerivedA>;
+    using DB = std::remove_cvref_t<DerivedB>;
+    using DV = std::remove_cvref_t<DerivedBias>;
+    using DC = std::remove_cvref_t<DerivedC>;
+    if constexpr (std::is_same_v<Scalar, float> && std::is_same_v<typename DA::Scalar, float> &&
+                  std::is_same_v<typename DB::Scalar, float> &&
+                  std::is_same_v<typename DV::Scalar, float> &&
+                  std::is_same_v<typename DC::Scalar, float> &&
+                  bool(DA::Flags & Eigen::DirectAccessBit) &&
+                  bool(DB::Flags & Eigen::DirectAccessBit) &&
+                  bool(DV::Flags & Eigen::DirectAccessBit) &&
+                  bool(DC::Flags & Eigen::DirectAccessBit) && bool(DC::Flags & Eigen::LvalueBit)) {
+      const std::ptrdiff_t m = C.rows(), n = C.cols(), k = transpose_a ? A.rows() : A.cols();
+      GMAP_ASSERT((transpose_a ? A.cols() : A.rows()) == m &&
+                      (transpose_b ? B.cols() : B.rows()) == k &&
+                      (transpose_b ? B.rows() : B.cols()) == n,
+                  "Cpu::gemm_bias: shape mismatch");
+      if ((C.colStride() == 1 || n == 1) && (bias.colStride() == 1 || n == 1)) {
+        sgemm_threaded(m, n, k, 1.0f, A.derived().data(),
+                       transpose_a ? A.colStride() : A.rowStride(),
+                       transpose_a ? A.rowStride() : A.colStride(), B.derived().data(),
+                       transpose_b ? B.colStride() : B.rowStride(),
+                       transpose_b ? B.rowStride() : B.colStride(), 0.0f, C.data(), C.rowStride(),
+                       bias.derived().data());
+        return;
+      }
+    }
+#endif
+    for (Eigen::Index i = 0; i < C.rows(); ++i) C.row(i) = bias;
+    gemm(A, transpose_a, B, transpose_b, Scalar(1), Scalar(1), C);
+  }
+
   /// Single-threaded C = alpha·op(A)·op(B) + beta·C through Eigen's GEMM (noalias).
   template <class Scalar, class DerivedA, class DerivedB, class DerivedC>
   static void gemm_serial(const Eigen::MatrixBase<DerivedA>& A, bool transpose_a,
@@ -104,11 +144,11 @@ struct Cpu {
   static void sgemm_threaded(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, float alpha,
                              const float* a, std::ptrdiff_t ars, std::ptrdiff_t acs, const float* b,
                              std::ptrdiff_t brs, std::ptrdiff_t bcs, float beta, float* c,
-                             std::ptrdiff_t ldc) {
+                             std::ptrdiff_t ldc, const float* bias = nullptr) {
     namespace sg = detail::avx512;
     const unsigned threads = ThreadPool::global().threads();
     if (threads == 1 || double(m) * double(n) * double(k) < parallel_min_mnk) {
-      sg::sgemm(m, n, k, alpha, a, ars, acs, b, brs, bcs, beta, c, ldc);
+      sg::sgemm(m, n, k, alpha, a, ars, acs, b, brs, bcs, beta, c, ldc, bias);
       return;
     }
     // Split the larger side of C in whole micro-tiles; each part packs its own panels.
@@ -122,10 +162,11 @@ struct Cpu {
       const std::ptrdiff_t hi = std::min(full, tiles * p1 / parts * unit);
       if (hi <= lo) return;
       if (by_cols)
-        sg::sgemm(m, hi - lo, k, alpha, a, ars, acs, b + lo * bcs, brs, bcs, beta, c + lo, ldc);
+        sg::sgemm(m, hi - lo, k, alpha, a, ars, acs, b + lo * bcs, brs, bcs, beta, c + lo, ldc,
+                  bias ? bias + lo : nullptr);
       else
         sg::sgemm(hi - lo, n, k, alpha, a + lo * ars, ars, acs, b, brs, bcs, beta, c + lo * ldc,
-                  ldc);
+                  ldc, bias);
     });
   }
 #endif

@@ -72,8 +72,7 @@ class Linear {
     cache.x = x;
     detail::ensure_shape(cache.y, x.rows(), out_);
     if (has_bias_) {
-      cache.y = bias_.replicate(x.rows(), 1);
-      Backend::gemm(cache.x, false, weight_, true, Scalar(1), Scalar(1), cache.y);
+      detail::gemm_bias<Backend>(cache.x, weight_, bias_, cache.y);
     } else {
       Backend::gemm(cache.x, false, weight_, true, Scalar(1), Scalar(0), cache.y);
     }

@@ -5,9 +5,11 @@
 #include <Eigen/Core>
 #include <cmath>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "gmap/backend/cpu.hpp"
+#include "gmap/backend/detail/attention_avx512.hpp"
 #include "gmap/nn/detail/common.hpp"
 #include "gmap/nn/linear.hpp"
 #include "gmap/nn/softmax.hpp"
@@ -20,11 +22,19 @@ namespace gmap::nn {
 /// B sequences of T tokens are stacked as (B·T) × C and attend only within their sequence;
 /// the B·H (sequence, head) pairs run in parallel through Backend::parallel_for.
 ///
+/// With float, backend::Cpu and an AVX-512 target the core is fused per block of query rows
+/// (backend/detail/attention_avx512.hpp): the forward keeps only each score row's log-sum-exp
+/// and the backward recomputes the probabilities, so no (B·H·T) × T matrix is stored. Other
+/// instantiations store P in the cache.
+///
 /// Parameters: `qkv.weight` (3C × C), `qkv.bias` (3C,) when qkv_bias, `proj.weight` (C × C),
 /// `proj.bias` (C,).
 template <class Scalar, class Backend = backend::Cpu>
 class MultiHeadAttention {
   GMAP_NN_CHECK_BACKEND(Backend);
+  // The fused AVX-512 core applies (when compiled in) to float on backend::Cpu.
+  static constexpr bool fused =
+      std::is_same_v<Scalar, float> && std::is_same_v<Backend, backend::Cpu>;
 
  public:
   using Matrix = RowMatrix<Scalar>;
@@ -32,7 +42,9 @@ class MultiHeadAttention {
   struct Cache {
     typename Linear<Scalar, Backend>::Cache qkv, proj;
     Matrix p;     ///< (B·H·T) × T, softmax probabilities, block (b·H + h) per sequence and head
-    Matrix dp;    ///< same shape, backward workspace
+                  ///< (empty on the fused path)
+    Matrix dp;    ///< same shape, backward workspace (empty on the fused path)
+    Matrix lse;   ///< (B·H·T) × 1, log-sum-exp of each score row (fused path only)
     Matrix dqkv;  ///< (B·T) × 3C, backward workspace
     Eigen::Index batch = 1;
   };
@@ -78,9 +90,16 @@ class MultiHeadAttention {
     const Scalar scale = Scalar(1) / sqrt(Scalar(d));
     cache.batch = batch;
     const Matrix& qkv = qkv_.forward(x, cache.qkv);
-    detail::ensure_shape(cache.p, batch * h_ * t, t);
     Matrix& o = cache.proj.x;  // the heads' outputs are proj's input: write them in place
     detail::ensure_shape(o, batch * t, c_);
+#if defined(GMAP_HAS_SGEMM_AVX512)
+    if constexpr (fused) {
+      detail::ensure_shape(cache.lse, batch * h_ * t, 1);
+      detail::avx512::attention_forward(batch, t, c_, h_, qkv.data(), o.data(), cache.lse.data());
+      return proj_forward_inplace(cache.proj);
+    }
+#endif
+    detail::ensure_shape(cache.p, batch * h_ * t, t);
     Backend::parallel_for(batch * h_, [&](std::ptrdiff_t b0, std::ptrdiff_t e0, unsigned) {
       for (std::ptrdiff_t bh = b0; bh < e0; ++bh) {
         const Eigen::Index b = bh / h_, h = bh % h_;
@@ -111,6 +130,13 @@ class MultiHeadAttention {
     const Matrix& dout = proj_.backward(dy, cache.proj);
     const Matrix& qkv = cache.qkv.y;
     detail::ensure_shape(cache.dqkv, batch * t, 3 * c_);
+#if defined(GMAP_HAS_SGEMM_AVX512)
+    if constexpr (fused) {
+      detail::avx512::attention_backward(batch, t, c_, h_, qkv.data(), dout.data(),
+                                         cache.lse.data(), cache.dqkv.data());
+      return qkv_.backward(cache.dqkv, cache.qkv);
+    }
+#endif
     detail::ensure_shape(cache.dp, cache.p.rows(), t);
     Backend::parallel_for(batch * h_, [&](std::ptrdiff_t b0, std::ptrdiff_t e0, unsigned) {
       for (std::ptrdiff_t bh = b0; bh < e0; ++bh) {
@@ -165,8 +191,7 @@ class MultiHeadAttention {
   // proj.forward on its own cached input (already written by the heads), without a copy.
   const Matrix& proj_forward_inplace(typename Linear<Scalar, Backend>::Cache& pc) const {
     detail::ensure_shape(pc.y, pc.x.rows(), c_);
-    pc.y = proj_.bias().replicate(pc.x.rows(), 1);
-    Backend::gemm(pc.x, false, proj_.weight(), true, Scalar(1), Scalar(1), pc.y);
+    detail::gemm_bias<Backend>(pc.x, proj_.weight(), proj_.bias(), pc.y);
     return pc.y;
   }
 

@@ -172,45 +172,53 @@ inline void pack_b(index kc, index nc, const float* b, index rs, index cs, float
   }
 }
 
-/// C[0:mr, 0:nr] = alpha·(Ã·B̃) + beta·C for one packed kMR × kc panel Ã and kc × kNR panel B̃;
-/// beta = 0 never reads C (NaN there is ignored).
-inline void micro_kernel(index kc, const float* __restrict pa, const float* __restrict pb, float* c,
-                         index ldc, float alpha, float beta, index mr, index nr) {
+/// C[0:mr, 0:nr] = alpha·(Ã·B̃) + beta·C (+ bias[0:nr] on every row when bias is not null) for
+/// a kMR × kc panel Ã and a packed kc × kNR panel B̃; beta = 0 never reads C (NaN is ignored).
+/// Ã is packed (kPackedA: element (i, p) at pa[p·kMR + i]) or read in place from a row-major
+/// block with all kMR rows present ((i, p) at pa[i·lda + p]).
+template <bool kPackedA>
+inline void micro_kernel(index kc, const float* __restrict pa, index lda,
+                         const float* __restrict pb, float* c, index ldc, float alpha, float beta,
+                         index mr, index nr, const float* bias) {
   __m512 c0[kMR], c1[kMR];
   for (int i = 0; i < kMR; ++i) c0[i] = c1[i] = _mm512_setzero_ps();
   for (index p = 0; p < kc; ++p) {
     const __m512 b0 = _mm512_load_ps(pb), b1 = _mm512_load_ps(pb + 16);
     for (int i = 0; i < kMR; ++i) {
-      const __m512 a = _mm512_set1_ps(pa[i]);
+      const __m512 a = _mm512_set1_ps(kPackedA ? pa[i] : pa[i * lda]);
       c0[i] = _mm512_fmadd_ps(a, b0, c0[i]);
       c1[i] = _mm512_fmadd_ps(a, b1, c1[i]);
     }
-    pa += kMR;
+    pa += kPackedA ? kMR : 1;
     pb += kNR;
   }
   const __m512 va = _mm512_set1_ps(alpha), vb = _mm512_set1_ps(beta);
+  const __mmask16 m0 = mask_first(nr), m1 = mask_first(std::max<index>(0, nr - 16));
+  __m512 bias0 = _mm512_setzero_ps(), bias1 = _mm512_setzero_ps();
+  if (bias) {
+    bias0 = _mm512_maskz_loadu_ps(m0, bias);
+    bias1 = _mm512_maskz_loadu_ps(m1, bias + 16);
+  }
   if (mr == kMR && nr == kNR) {
     for (int i = 0; i < kMR; ++i) {
       float* ci = c + i * ldc;
-      if (beta == 0.0f) {
-        _mm512_storeu_ps(ci, _mm512_mul_ps(va, c0[i]));
-        _mm512_storeu_ps(ci + 16, _mm512_mul_ps(va, c1[i]));
-      } else if (beta == 1.0f) {
-        _mm512_storeu_ps(ci, _mm512_fmadd_ps(va, c0[i], _mm512_loadu_ps(ci)));
-        _mm512_storeu_ps(ci + 16, _mm512_fmadd_ps(va, c1[i], _mm512_loadu_ps(ci + 16)));
-      } else {
-        _mm512_storeu_ps(ci, _mm512_fmadd_ps(va, c0[i], _mm512_mul_ps(vb, _mm512_loadu_ps(ci))));
-        _mm512_storeu_ps(ci + 16,
-                         _mm512_fmadd_ps(va, c1[i], _mm512_mul_ps(vb, _mm512_loadu_ps(ci + 16))));
+      __m512 r0 = _mm512_fmadd_ps(va, c0[i], bias0), r1 = _mm512_fmadd_ps(va, c1[i], bias1);
+      if (beta == 1.0f) {
+        r0 = _mm512_add_ps(r0, _mm512_loadu_ps(ci));
+        r1 = _mm512_add_ps(r1, _mm512_loadu_ps(ci + 16));
+      } else if (beta != 0.0f) {
+        r0 = _mm512_fmadd_ps(vb, _mm512_loadu_ps(ci), r0);
+        r1 = _mm512_fmadd_ps(vb, _mm512_loadu_ps(ci + 16), r1);
       }
+      _mm512_storeu_ps(ci, r0);
+      _mm512_storeu_ps(ci + 16, r1);
     }
     return;
   }
-  const __mmask16 m0 = mask_first(nr), m1 = mask_first(std::max<index>(0, nr - 16));
   for (int i = 0; i < kMR; ++i) {
     if (i >= mr) break;
     float* ci = c + i * ldc;
-    __m512 r0 = _mm512_mul_ps(va, c0[i]), r1 = _mm512_mul_ps(va, c1[i]);
+    __m512 r0 = _mm512_fmadd_ps(va, c0[i], bias0), r1 = _mm512_fmadd_ps(va, c1[i], bias1);
     if (beta != 0.0f) {
       r0 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m0, ci), r0);
       r1 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m1, ci + 16), r1);
@@ -220,11 +228,31 @@ inline void micro_kernel(index kc, const float* __restrict pa, const float* __re
   }
 }
 
-/// C = alpha·op(A)·B̃ + beta·C for one packed kc × n block B̃ (layout of pack_b), the rows of op(A)
-/// given by (a, rs, cs), k-offset already applied. Packs A blocks into thread_buffer(0).
+/// C = alpha·op(A)·B̃ + beta·C (+ bias row) for one packed kc × n block B̃ (layout of pack_b),
+/// the rows of op(A) given by (a, rs, cs), k-offset already applied. A is packed into
+/// thread_buffer(0), except that a row-major A feeding few B panels (n ≤ 2·kNR, e.g. P·V with
+/// D = 64) is read in place: there the packing would cost as much as a third of the products.
 inline void macro_block(index m, index n, index kc, float alpha, const float* a, index ars,
-                        index acs, const float* pb, float beta, float* c, index ldc) {
+                        index acs, const float* pb, float beta, float* c, index ldc,
+                        const float* bias) {
   float* pa = thread_buffer(0).ensure(std::size_t(kMC) * kKC);
+  if (acs == 1 && n <= 2 * kNR) {
+    for (index ir = 0; ir < m; ir += kMR) {
+      const index mr = std::min<index>(kMR, m - ir);
+      if (mr < kMR) pack_a(mr, kc, a + ir * ars, ars, acs, pa);
+      for (index jr = 0; jr < n; jr += kNR) {
+        const float* pbj = pb + (jr / kNR) * kc * kNR;
+        const index nr = std::min<index>(kNR, n - jr);
+        float* cij = c + ir * ldc + jr;
+        const float* bj = bias ? bias + jr : nullptr;
+        if (mr == kMR)
+          micro_kernel<false>(kc, a + ir * ars, ars, pbj, cij, ldc, alpha, beta, mr, nr, bj);
+        else
+          micro_kernel<true>(kc, pa, 0, pbj, cij, ldc, alpha, beta, mr, nr, bj);
+      }
+    }
+    return;
+  }
   for (index ic = 0; ic < m; ic += kMC) {
     const index mc = std::min<index>(kMC, m - ic);
     pack_a(mc, kc, a + ic * ars, ars, acs, pa);
@@ -232,31 +260,35 @@ inline void macro_block(index m, index n, index kc, float alpha, const float* a,
       const float* pbj = pb + (jr / kNR) * kc * kNR;
       const index nr = std::min<index>(kNR, n - jr);
       for (index ir = 0; ir < mc; ir += kMR)
-        micro_kernel(kc, pa + (ir / kMR) * kc * kMR, pbj, c + (ic + ir) * ldc + jr, ldc, alpha,
-                     beta, std::min<index>(kMR, mc - ir), nr);
+        micro_kernel<true>(kc, pa + (ir / kMR) * kc * kMR, 0, pbj, c + (ic + ir) * ldc + jr, ldc,
+                           alpha, beta, std::min<index>(kMR, mc - ir), nr,
+                           bias ? bias + jr : nullptr);
     }
   }
 }
 
-/// C *= beta (beta = 0 writes zeros, ignoring NaN) for an m × n row-major C.
-inline void scale_c(index m, index n, float beta, float* c, index ldc) {
+/// C = beta·C (+ bias row) (beta = 0 writes zeros, ignoring NaN) for an m × n row-major C.
+inline void scale_c(index m, index n, float beta, float* c, index ldc, const float* bias) {
   for (index i = 0; i < m; ++i)
-    for (index j = 0; j < n; ++j) c[i * ldc + j] = beta == 0.0f ? 0.0f : beta * c[i * ldc + j];
+    for (index j = 0; j < n; ++j)
+      c[i * ldc + j] = (beta == 0.0f ? 0.0f : beta * c[i * ldc + j]) + (bias ? bias[j] : 0.0f);
 }
 
-/// Single-threaded C = alpha·op(A)·op(B) + beta·C.
+/// Single-threaded C = alpha·op(A)·op(B) + beta·C (+ 1·biasᵀ when bias, n floats, is not null).
 /// op(A) is m × k with (i, p) at a[i·ars + p·acs]; op(B) is k × n with (p, j) at
 /// b[p·brs + j·bcs]; C is m × n row-major with row stride ldc and must not alias A or B.
 inline void sgemm(index m, index n, index k, float alpha, const float* a, index ars, index acs,
-                  const float* b, index brs, index bcs, float beta, float* c, index ldc) {
+                  const float* b, index brs, index bcs, float beta, float* c, index ldc,
+                  const float* bias = nullptr) {
   if (m <= 0 || n <= 0) return;
-  if (k <= 0 || alpha == 0.0f) return scale_c(m, n, beta, c, ldc);
+  if (k <= 0 || alpha == 0.0f) return scale_c(m, n, beta, c, ldc, bias);
   const index n_pad = (n + kNR - 1) / kNR * kNR;
   float* pb = thread_buffer(1).ensure(std::size_t(std::min<index>(k, kKC)) * n_pad);
   for (index pc = 0; pc < k; pc += kKC) {
     const index kc = std::min<index>(kKC, k - pc);
     pack_b(kc, n, b + pc * brs, brs, bcs, pb);
-    macro_block(m, n, kc, alpha, a + pc * acs, ars, acs, pb, pc == 0 ? beta : 1.0f, c, ldc);
+    macro_block(m, n, kc, alpha, a + pc * acs, ars, acs, pb, pc == 0 ? beta : 1.0f, c, ldc,
+                pc == 0 ? bias : nullptr);
   }
 }
 
@@ -278,10 +310,10 @@ struct PackedB {
 inline void sgemm_packed(index m, float alpha, const float* a, index ars, index acs,
                          const PackedB& b, float beta, float* c, index ldc) {
   if (m <= 0 || b.n <= 0) return;
-  if (b.k <= 0 || alpha == 0.0f) return scale_c(m, b.n, beta, c, ldc);
+  if (b.k <= 0 || alpha == 0.0f) return scale_c(m, b.n, beta, c, ldc, nullptr);
   for (index pc = 0; pc < b.k; pc += kKC)
     macro_block(m, b.n, std::min<index>(kKC, b.k - pc), alpha, a + pc * acs, ars, acs,
-                b.buffer.data() + pc * b.n_pad, pc == 0 ? beta : 1.0f, c, ldc);
+                b.buffer.data() + pc * b.n_pad, pc == 0 ? beta : 1.0f, c, ldc, nullptr);
 }
 
 }  // namespace gmap::detail::avx512

@@ -16,6 +16,19 @@
 
 namespace gmap::detail {
 
+/// y = x·Wᵀ + 1·b (b: 1 × O added to every row): through Backend::gemm_bias when the backend has
+/// one (backend::Cpu fuses the bias into its GEMM), else rows set to b and then gemm with beta = 1.
+template <class Backend, class X, class W, class B, class Y>
+void gemm_bias(const X& x, const W& w, const B& b, Y& y) {
+  using Scalar = typename Y::Scalar;
+  if constexpr (requires { Backend::template gemm_bias<Scalar>(x, false, w, true, b, y); }) {
+    Backend::template gemm_bias<Scalar>(x, false, w, true, b, y);
+  } else {
+    for (Eigen::Index i = 0; i < y.rows(); ++i) y.row(i) = b;
+    Backend::gemm(x, false, w, true, Scalar(1), Scalar(1), y);
+  }
+}
+
 /// Readable failure for a layer instantiated with something that is not a Backend.
 #define GMAP_NN_CHECK_BACKEND(B)                                                                \
   static_assert(::gmap::Backend<B>,                                                             \
