@@ -17,7 +17,8 @@ endif()
 include(CheckCXXCompilerFlag)
 check_cxx_compiler_flag(-march=native GMAP_HAS_MARCH_NATIVE)
 if(GMAP_HAS_MARCH_NATIVE)
-  foreach(t knn feature_propagation multi_scale_patches steady_state)
+  foreach(t farthest_point_sampling knn feature_propagation multi_scale_patches normal_estimation
+      steady_state)
     gmap_add_test(test_geometry_${t}_native ${t}.cpp)
     # GCC 12 + Eigen in AVX-512 report false -Wmaybe-uninitialized and -Warray-bounds.
     target_compile_options(test_geometry_${t}_native PRIVATE -march=native -ffp-contract=off
