@@ -1,6 +1,6 @@
-// The vectorized exp/erf of backend/detail/vector_math_avx512.hpp and the softmax and fused
+// The vectorized exp of backend/detail/vector_math_avx512.hpp and the softmax and fused
 // attention core of backend/detail/attention_avx512.hpp (built with -march=native), against
-// double-precision std::exp/std::erf and a naive double softmax(Q·Kᵀ/√D)·V and its backward.
+// double-precision std::exp and a naive double softmax(Q·Kᵀ/√D)·V and its backward.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -44,35 +44,6 @@ TEST(AttentionAvx512, ExpRelativeErrorWithinFourUlp) {
   EXPECT_EQ(tails[0], 0.0f);
   EXPECT_EQ(tails[1], 0.0f);
   EXPECT_TRUE(std::isinf(tails[2]) && std::isinf(tails[3]));
-}
-
-TEST(AttentionAvx512, ErfAbsoluteErrorWithinFloatTolerance) {
-  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
-  std::vector<float> xs;
-  for (double x = -9.0; x <= 9.0; x += 0.000913) xs.push_back(float(x));
-  xs.push_back(0.0f);
-  const auto e = map16(xs, sg::erf_ps);
-  double worst = 0;
-  for (std::size_t i = 0; i < xs.size(); ++i)
-    worst = std::max(worst, std::abs(double(e[i]) - std::erf(double(xs[i]))));
-  // The fit's 1.2e-7 plus a few float roundings of O(1) values.
-  EXPECT_LE(worst, 4 * gmap::tol<float>::eps()) << "worst absolute error " << worst;
-  EXPECT_EQ(e.back(), 0.0f);
-}
-
-// GELU's Φ(x) = ½·(1 + erf(x/√2)) far into the left tail, where 1 + erf cancels.
-TEST(AttentionAvx512, OnePlusErfKeepsRelativeAccuracyInTheLeftTail) {
-  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
-  std::vector<float> xs;
-  for (double x = -9.0; x <= 4.0; x += 0.00317) xs.push_back(float(x));
-  const auto e = map16(xs, sg::one_plus_erf_ps);
-  double worst = 0;
-  for (std::size_t i = 0; i < xs.size(); ++i) {
-    const double ref = std::erfc(-double(xs[i]));  // = 1 + erf(x)
-    worst = std::max(worst, std::abs(double(e[i]) - ref) / ref);
-  }
-  // Chebyshev fit (1.2e-7) + exp (2 ulp) + the rounding of −x² + P(t) amplified by x² ≤ 81.
-  EXPECT_LE(worst, 100 * gmap::tol<float>::eps()) << "worst relative error " << worst;
 }
 
 TEST(AttentionAvx512, SoftmaxRowSumsToOneAndReturnsLogSumExp) {

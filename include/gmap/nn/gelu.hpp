@@ -10,20 +10,16 @@
 #include <vector>
 
 #include "gmap/backend/cpu.hpp"
-#include "gmap/backend/detail/vector_math_avx512.hpp"
 #include "gmap/nn/detail/common.hpp"
 
 namespace gmap::nn {
 
 /// y = x·Φ(x) = ½·x·(1 + erf(x/√2)) (Hendrycks & Gimpel 2016; torch.nn.GELU(approximate='none')).
-/// dy/dx = Φ(x) + x·φ(x), φ(x) = exp(−x²/2)/√(2π). float on backend::Cpu with AVX-512 uses
-/// backend/detail/vector_math_avx512.hpp; float and double otherwise use Eigen's vectorized
+/// dy/dx = Φ(x) + x·φ(x), φ(x) = exp(−x²/2)/√(2π). float and double use Eigen's vectorized
 /// erf/exp; other scalars call erf/exp through ADL.
 template <class Scalar, class Backend = backend::Cpu>
 class GELU {
   GMAP_NN_CHECK_BACKEND(Backend);
-  static constexpr bool simd =
-      std::is_same_v<Scalar, float> && std::is_same_v<Backend, backend::Cpu>;
 
  public:
   using Matrix = RowMatrix<Scalar>;
@@ -40,13 +36,6 @@ class GELU {
     cache.x = x;
     detail::ensure_shape(cache.y, x.rows(), x.cols());
     Backend::parallel_for(x.rows(), [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned) {
-#if defined(GMAP_HAS_SGEMM_AVX512)
-      if constexpr (simd) {
-        const Eigen::Index c = cache.x.cols();
-        detail::avx512::gelu_forward(cache.x.data() + b * c, cache.y.data() + b * c, (e - b) * c);
-        return;
-      }
-#endif
       auto xi = cache.x.middleRows(b, e - b).array();
       auto yi = cache.y.middleRows(b, e - b).array();
       if constexpr (std::is_same_v<Scalar, float> || std::is_same_v<Scalar, double>) {
@@ -71,18 +60,6 @@ class GELU {
     // forward was: y = ½·x·(1 + erf(x/√2))
     const Scalar inv_sqrt_2pi(0.3989422804014326779399460599343818684759L);
     Backend::parallel_for(dy.rows(), [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned) {
-#if defined(GMAP_HAS_SGEMM_AVX512)
-      if constexpr (simd && std::is_same_v<typename Derived::Scalar, float> &&
-                    bool(Derived::Flags & Eigen::DirectAccessBit) &&
-                    bool(Derived::Flags & Eigen::RowMajorBit)) {
-        if (dy.derived().outerStride() == dy.cols()) {
-          const Eigen::Index c = cache.x.cols();
-          detail::avx512::gelu_backward(cache.x.data() + b * c, dy.derived().data() + b * c,
-                                        cache.dx.data() + b * c, (e - b) * c);
-          return;
-        }
-      }
-#endif
       auto xi = cache.x.middleRows(b, e - b).array();
       auto dxi = cache.dx.middleRows(b, e - b).array();
       auto dyi = dy.middleRows(b, e - b).array();

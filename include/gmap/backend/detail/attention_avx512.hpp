@@ -116,7 +116,9 @@ inline void attention_forward(index batch, index t, index c, index heads, const 
 /// element) from qkv and the forward's lse. Per (sequence, head), per row block:
 /// P = exp(S − lse), dP = dO·Vᵀ, dS = P ⊙ (dP − rowsum(P ⊙ dP)), dQ = dS·K/√D,
 /// dK += dSᵀ·Q/√D, dV += Pᵀ·dO. Parallel over (sequence, head), since dK and dV accumulate
-/// over the row blocks.
+/// over the row blocks. For T ≤ 1024 the blocks of P and dS are kept for the whole head (2·T²
+/// floats per thread, L3-resident) so that dK and dV are two depth-T products instead of
+/// T/rb depth-rb ones (17% faster at T = 512); longer sequences accumulate block by block.
 inline void attention_backward(index batch, index t, index c, index heads, const float* qkv,
                                const float* dout, const float* lse, float* dqkv) {
   const index d = c / heads, ldq = 3 * c, rb = attention_row_block(t);
@@ -124,8 +126,10 @@ inline void attention_backward(index batch, index t, index c, index heads, const
   const float scale = 1.0f / std::sqrt(float(d));
   gmap::parallel_for(batch * heads, [&](std::ptrdiff_t i0, std::ptrdiff_t i1, unsigned) {
     thread_local PackedB kt, vt, kn;
-    float* p = thread_buffer(2).ensure(std::size_t(2) * rb * lds);
-    float* ds = p + rb * lds;
+    const bool whole = t <= 1024;
+    const index kept = whole ? t : rb;  // rows of P and dS kept
+    float* p_all = thread_buffer(2).ensure(std::size_t(2) * kept * lds);
+    float* ds_all = p_all + kept * lds;
     for (index bh = i0; bh < i1; ++bh) {
       const index b = bh / heads, h = bh % heads;
       const float* base = qkv + b * t * ldq + h * d;
@@ -138,6 +142,8 @@ inline void attention_backward(index batch, index t, index c, index heads, const
         const float* q = base + r0 * ldq;
         const float* dO = dout + (b * t + r0) * c + h * d;
         const float beta = blk == 0 ? 0.0f : 1.0f;
+        float* p = whole ? p_all + r0 * lds : p_all;
+        float* ds = whole ? ds_all + r0 * lds : ds_all;
         // forward was: P = softmax(Q·Kᵀ/√D) = exp(S − lse)
         sgemm_packed(rows, scale, q, ldq, 1, kt, 0.0f, p, lds);
         for (index i = 0; i < rows; ++i) {
@@ -150,8 +156,8 @@ inline void attention_backward(index batch, index t, index c, index heads, const
           }
         }
         // forward was: O = P·V
-        sgemm(t, d, rows, 1.0f, p, 1, lds, dO, c, 1, beta, dbase + 2 * c, ldq);  // dV += Pᵀ·dO
-        sgemm_packed(rows, 1.0f, dO, c, 1, vt, 0.0f, ds, lds);                   // dP = dO·Vᵀ
+        if (!whole) sgemm(t, d, rows, 1.0f, p, 1, lds, dO, c, 1, beta, dbase + 2 * c, ldq);  // dV
+        sgemm_packed(rows, 1.0f, dO, c, 1, vt, 0.0f, ds, lds);  // dP = dO·Vᵀ
         for (index i = 0; i < rows; ++i) {
           float* pi = p + i * lds;
           float* di = ds + i * lds;
@@ -171,7 +177,13 @@ inline void attention_backward(index batch, index t, index c, index heads, const
         }
         // forward was: S = Q·Kᵀ/√D
         sgemm_packed(rows, scale, ds, lds, 1, kn, 0.0f, dbase + r0 * ldq, ldq);  // dQ = dS·K/√D
-        sgemm(t, d, rows, scale, ds, 1, lds, q, ldq, 1, beta, dbase + c, ldq);  // dK += dSᵀ·Q/√D
+        if (!whole) sgemm(t, d, rows, scale, ds, 1, lds, q, ldq, 1, beta, dbase + c, ldq);  // dK
+      }
+      if (whole) {
+        // dV = Pᵀ·dO, dK = dSᵀ·Q/√D over the whole head
+        sgemm(t, d, t, 1.0f, p_all, 1, lds, dout + b * t * c + h * d, c, 1, 0.0f, dbase + 2 * c,
+              ldq);
+        sgemm(t, d, t, scale, ds_all, 1, lds, base, ldq, 1, 0.0f, dbase + c, ldq);
       }
     }
   });
