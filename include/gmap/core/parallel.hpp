@@ -120,7 +120,8 @@ class ThreadPool {
     asm volatile("yield");
 #endif
   }
-  /// Polls `ready` for up to spin_us_ microseconds; true when it became true.
+  /// Polls `ready` for up to spin_us_ microseconds, yielding the core every few microseconds;
+  /// true when it became true.
   template <class Ready>
   bool spin_until(Ready ready) const {
     if (ready()) return true;
@@ -132,6 +133,9 @@ class ThreadPool {
         cpu_relax();
       }
       if (std::chrono::steady_clock::now() > deadline) return ready();
+      // On an oversubscribed machine the thread we wait for may be queued behind us on this
+      // core: give it the core instead of spinning it out.
+      std::this_thread::yield();
     }
   }
   std::pair<std::ptrdiff_t, std::ptrdiff_t> chunk(unsigned c) const {
