@@ -76,7 +76,7 @@ class AlignedBuffer {
   std::size_t cap_ = 0;
 };
 
-/// Per-thread workspaces: 0 packed A, 1 packed B, 2.. free for callers (attention).
+/// Per-thread workspaces: 0 packed A, 1 packed B, 2 and 3 free for callers (attention scores).
 inline AlignedBuffer& thread_buffer(int which) {
   thread_local AlignedBuffer buffers[4];
   return buffers[which];
@@ -292,6 +292,29 @@ inline void sgemm(index m, index n, index k, float alpha, const float* a, index 
   }
 }
 
+/// Packs the columns [j0, j1) of op(B) (k × n; j0 a multiple of kNR, (p, j) at b[p·rs + j·cs])
+/// into the whole-matrix layout: depth block pc at pb + pc·n_pad, its panel q at + q·kc·kNR.
+/// Threads may pack disjoint column ranges of one buffer.
+inline void pack_b_columns(index k, index n_pad, index j0, index j1, const float* b, index rs,
+                           index cs, float* pb) {
+  for (index pc = 0; pc < k; pc += kKC) {
+    const index kc = std::min<index>(kKC, k - pc);
+    pack_b(kc, j1 - j0, b + pc * rs + j0 * cs, rs, cs, pb + pc * n_pad + (j0 / kNR) * kc * kNR);
+  }
+}
+
+/// Single-threaded C = alpha·op(A)·B + beta·C (+ bias row) with op(B) (k × n) already packed by
+/// pack_b_columns into pb (row stride of the layout: n_pad).
+inline void sgemm_prepacked(index m, index n, index k, float alpha, const float* a, index ars,
+                            index acs, const float* pb, index n_pad, float beta, float* c,
+                            index ldc, const float* bias = nullptr) {
+  if (m <= 0 || n <= 0) return;
+  if (k <= 0 || alpha == 0.0f) return scale_c(m, n, beta, c, ldc, bias);
+  for (index pc = 0; pc < k; pc += kKC)
+    macro_block(m, n, std::min<index>(kKC, k - pc), alpha, a + pc * acs, ars, acs, pb + pc * n_pad,
+                pc == 0 ? beta : 1.0f, c, ldc, pc == 0 ? bias : nullptr);
+}
+
 /// op(B) (k × n) packed once for many products with it (e.g. the keys of one attention head
 /// against every query block). Reuse one object to avoid allocation.
 struct PackedB {
@@ -301,19 +324,14 @@ struct PackedB {
   void pack(index k_, index n_, const float* b, index rs, index cs) {
     k = k_, n = n_, n_pad = (n + kNR - 1) / kNR * kNR;
     float* pb = buffer.ensure(std::size_t(std::max<index>(k, 1)) * n_pad);
-    for (index pc = 0; pc < k; pc += kKC)
-      pack_b(std::min<index>(kKC, k - pc), n, b + pc * rs, rs, cs, pb + pc * n_pad);
+    pack_b_columns(k, n_pad, 0, n, b, rs, cs, pb);
   }
 };
 
 /// Single-threaded C = alpha·op(A)·B + beta·C with B packed by PackedB::pack (m × B.n result).
 inline void sgemm_packed(index m, float alpha, const float* a, index ars, index acs,
                          const PackedB& b, float beta, float* c, index ldc) {
-  if (m <= 0 || b.n <= 0) return;
-  if (b.k <= 0 || alpha == 0.0f) return scale_c(m, b.n, beta, c, ldc, nullptr);
-  for (index pc = 0; pc < b.k; pc += kKC)
-    macro_block(m, b.n, std::min<index>(kKC, b.k - pc), alpha, a + pc * acs, ars, acs,
-                b.buffer.data() + pc * b.n_pad, pc == 0 ? beta : 1.0f, c, ldc, nullptr);
+  sgemm_prepacked(m, b.n, b.k, alpha, a, ars, acs, b.buffer.data(), b.n_pad, beta, c, ldc);
 }
 
 }  // namespace gmap::detail::avx512
