@@ -34,6 +34,11 @@ class GELU {
   template <class Derived>
   const Matrix& forward(const Eigen::MatrixBase<Derived>& x, Cache& cache) const {
     cache.x = x;
+    return forward_cached(cache);
+  }
+  /// forward() on an input the caller already placed in cache.x (e.g. swapped in, not copied).
+  const Matrix& forward_cached(Cache& cache) const {
+    const Matrix& x = cache.x;
     detail::ensure_shape(cache.y, x.rows(), x.cols());
     Backend::parallel_for(x.rows(), [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned) {
       auto xi = cache.x.middleRows(b, e - b).array();

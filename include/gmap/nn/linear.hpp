@@ -70,7 +70,16 @@ class Linear {
       detail::raise<invalid_argument>("Linear::forward", "input has ", x.cols(),
                                       " columns, expected ", in_);
     cache.x = x;
-    detail::ensure_shape(cache.y, x.rows(), out_);
+    return forward_cached(cache);
+  }
+  /// forward() on an input the caller already placed in cache.x (N × I), e.g. by swapping in
+  /// the previous layer's output instead of copying it.
+  /// @throws gmap::invalid_argument when cache.x has the wrong number of columns
+  const Matrix& forward_cached(Cache& cache) const {
+    if (cache.x.cols() != in_)
+      detail::raise<invalid_argument>("Linear::forward_cached", "cache.x has ", cache.x.cols(),
+                                      " columns, expected ", in_);
+    detail::ensure_shape(cache.y, cache.x.rows(), out_);
     if (has_bias_) {
       detail::gemm_bias<Backend>(cache.x, weight_, bias_, cache.y);
     } else {

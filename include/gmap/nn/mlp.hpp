@@ -48,7 +48,13 @@ class Mlp {
   /// @param[in] x N × in  @return N × out (reference into the cache)
   template <class Derived>
   const Matrix& forward(const Eigen::MatrixBase<Derived>& x, Cache& cache) const {
-    return fc2_.forward(act_.forward(fc1_.forward(x, cache.fc1), cache.act), cache.fc2);
+    // Each layer's input is the previous layer's output: swapped into its cache, not copied
+    // (fc1's y and GELU's y are not needed by any backward; 2·N·hidden floats saved).
+    fc1_.forward(x, cache.fc1);
+    cache.act.x.swap(cache.fc1.y);
+    act_.forward_cached(cache.act);
+    cache.fc2.x.swap(cache.act.y);
+    return fc2_.forward_cached(cache.fc2);
   }
   /// Backward; ACCUMULATES into fc1/fc2 gradients.  @param[in] dy N × out  @return dx, N × in
   template <class Derived>

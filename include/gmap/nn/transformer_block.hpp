@@ -70,10 +70,10 @@ class TransformerBlock {
                         Eigen::Index batch = 1) const {
     // x₁ = x + attn(norm1(x))
     const Matrix& a = attn_.forward(norm1_.forward(x, cache.norm1), cache.attn, batch);
-    cache.x1 = x + a;
+    add_rows(x, a, cache.x1);
     // y = x₁ + mlp(norm2(x₁))
     const Matrix& m = mlp_.forward(norm2_.forward(cache.x1, cache.norm2), cache.mlp);
-    cache.y = cache.x1 + m;
+    add_rows(cache.x1, m, cache.y);
     return cache.y;
   }
 
@@ -115,6 +115,14 @@ class TransformerBlock {
   Mlp<Scalar, Backend>& mlp() { return mlp_; }
 
  private:
+  // out = a + b (N × C), rows split over the backend's threads (a residual of the block).
+  template <class DA>
+  static void add_rows(const Eigen::MatrixBase<DA>& a, const Matrix& b, Matrix& out) {
+    detail::ensure_shape(out, b.rows(), b.cols());
+    Backend::parallel_for(b.rows(), [&](std::ptrdiff_t r0, std::ptrdiff_t r1, unsigned) {
+      out.middleRows(r0, r1 - r0) = a.middleRows(r0, r1 - r0) + b.middleRows(r0, r1 - r0);
+    });
+  }
   static Eigen::Index hidden(Eigen::Index dim, double ratio) {
     const auto hdim = Eigen::Index(std::lround(double(dim) * ratio));
     if (!(ratio > 0) || hdim < 1)
