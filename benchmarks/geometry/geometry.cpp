@@ -134,18 +134,20 @@ BENCHMARK_TEMPLATE(BM_Fps_anchor, anchors::make_open3d_fps)
 #endif
 
 // ---- KNN: FPS centres of the cloud as queries, build + query timed together ----
+/// The queries: nq FPS centres of P, or (more queries than points) a denser scan of the object.
+Cloud knn_queries(const Cloud& P, Eigen::Index nq) {
+  if (nq > P.rows()) return cabinet(nq, 5);
+  const auto idx = gmap::farthest_point_sampling(P, nq);
+  Cloud Q(nq, 3);
+  for (Eigen::Index j = 0; j < nq; ++j) Q.row(j) = P.row(idx(j));
+  return Q;
+}
 void BM_Knn_gmap(benchmark::State& st) {
   const Eigen::Index n = st.range(0), nq = st.range(1), K = st.range(2);
   const auto policy = gmap::KnnPolicy(st.range(3));
   const unsigned threads = unsigned(st.range(4));
   Cloud P = cabinet(n, 2);
-  Cloud Q(nq, 3);
-  if (nq <= n) {
-    auto idx = gmap::farthest_point_sampling(P, nq);
-    for (Eigen::Index j = 0; j < nq; ++j) Q.row(j) = P.row(idx(j));
-  } else {
-    Q = cabinet(nq, 5);  // more queries than points: a denser scan of the same object
-  }
+  const Cloud Q = knn_queries(P, nq);
   gmap::KnnWorkspace<float> ws;
   gmap::IndexMatrix I;
   Cloud D;
@@ -278,13 +280,7 @@ BENCHMARK(BM_MultiScalePatches_gmap)
 void BM_Knn_grid_occupancy(benchmark::State& st) {
   const Eigen::Index n = st.range(0), nq = st.range(1), K = st.range(2);
   Cloud P = cabinet(n, 2);
-  Cloud Q(nq, 3);
-  if (nq <= n) {
-    auto idx = gmap::farthest_point_sampling(P, nq);
-    for (Eigen::Index j = 0; j < nq; ++j) Q.row(j) = P.row(idx(j));
-  } else {
-    Q = cabinet(nq, 5);
-  }
+  const Cloud Q = knn_queries(P, nq);
   gmap::KnnWorkspace<float> ws;
   gmap::IndexMatrix I;
   Cloud D;
