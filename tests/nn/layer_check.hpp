@@ -102,8 +102,11 @@ void expect_gradients_match(Layer& layer, Md x, Fwd&& fwd, std::uint64_t seed, d
     EXPECT_TRUE(ca.ok) << "accumulation of " << p.name << "\n" << ca.report;
   }
   layer.zero_grad();
-  for (auto& p : layer.parameters())
-    if (p.trainable) EXPECT_EQ(p.grad.cwiseAbs().maxCoeff(), 0.0) << p.name;
+  for (auto& p : layer.parameters()) {
+    if (p.trainable) {
+      EXPECT_EQ(p.grad.cwiseAbs().maxCoeff(), 0.0) << p.name;
+    }
+  }
 }
 
 /// Runs the same forward/backward on two instances (e.g. Reference vs Cpu, or float vs double)

@@ -50,7 +50,13 @@ class Mlp {
   const Matrix& forward(const Eigen::MatrixBase<Derived>& x, Cache& cache) const {
     // Each layer's input is the previous layer's output: swapped into its cache, not copied
     // (fc1's y and GELU's y are not needed by any backward; 2·N·hidden floats saved).
-    fc1_.forward(x, cache.fc1);
+    cache.fc1.x = x;
+    return forward_cached(cache);
+  }
+  /// forward() on the input already stored in `cache.fc1.x` (N × in), e.g. swapped in by the
+  /// caller instead of copied (TransformerBlock does so with norm2's output).
+  const Matrix& forward_cached(Cache& cache) const {
+    fc1_.forward_cached(cache.fc1);
     cache.act.x.swap(cache.fc1.y);
     act_.forward_cached(cache.act);
     cache.fc2.x.swap(cache.act.y);

@@ -85,11 +85,26 @@ class MultiHeadAttention {
     if (batch < 1 || x.rows() % batch != 0 || x.rows() == 0)
       detail::raise<invalid_argument>("MultiHeadAttention::forward", "cannot split ", x.rows(),
                                       " rows into ", batch, " sequences");
+    cache.qkv.x = x;
+    return forward_cached(cache, batch);
+  }
+
+  /// forward() on the input already stored in `cache.qkv.x` ((B·T) × C), e.g. swapped in by the
+  /// caller instead of copied (TransformerBlock does so with norm1's output).
+  /// @throws gmap::invalid_argument as forward()
+  const Matrix& forward_cached(Cache& cache, Eigen::Index batch = 1) const {
+    const Matrix& x = cache.qkv.x;
+    if (x.cols() != c_)
+      detail::raise<invalid_argument>("MultiHeadAttention::forward_cached", "cache.qkv.x has ",
+                                      x.cols(), " columns, expected ", c_);
+    if (batch < 1 || x.rows() % batch != 0 || x.rows() == 0)
+      detail::raise<invalid_argument>("MultiHeadAttention::forward_cached", "cannot split ",
+                                      x.rows(), " rows into ", batch, " sequences");
     using std::sqrt;
     const Eigen::Index t = x.rows() / batch, d = c_ / h_;
     const Scalar scale = Scalar(1) / sqrt(Scalar(d));
     cache.batch = batch;
-    const Matrix& qkv = qkv_.forward(x, cache.qkv);
+    const Matrix& qkv = qkv_.forward_cached(cache.qkv);
     Matrix& o = cache.proj.x;  // the heads' outputs are proj's input: write them in place
     detail::ensure_shape(o, batch * t, c_);
 #if defined(GMAP_HAS_SGEMM_AVX512)

@@ -68,11 +68,16 @@ class TransformerBlock {
   template <class Derived>
   const Matrix& forward(const Eigen::MatrixBase<Derived>& x, Cache& cache,
                         Eigen::Index batch = 1) const {
-    // x₁ = x + attn(norm1(x))
-    const Matrix& a = attn_.forward(norm1_.forward(x, cache.norm1), cache.attn, batch);
+    // x₁ = x + attn(norm1(x)). Each norm's output becomes the next layer's cached input by a
+    // swap, not a copy (LayerNorm's backward does not use its y).
+    norm1_.forward(x, cache.norm1);
+    cache.attn.qkv.x.swap(cache.norm1.y);
+    const Matrix& a = attn_.forward_cached(cache.attn, batch);
     add_rows(x, a, cache.x1);
     // y = x₁ + mlp(norm2(x₁))
-    const Matrix& m = mlp_.forward(norm2_.forward(cache.x1, cache.norm2), cache.mlp);
+    norm2_.forward(cache.x1, cache.norm2);
+    cache.mlp.fc1.x.swap(cache.norm2.y);
+    const Matrix& m = mlp_.forward_cached(cache.mlp);
     add_rows(cache.x1, m, cache.y);
     return cache.y;
   }

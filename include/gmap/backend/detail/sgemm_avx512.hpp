@@ -123,6 +123,8 @@ inline void pack_a(index mc, index kc, const float* a, index rs, index cs, float
         const index kk = std::min<index>(16, kc - p0);
         const __mmask16 km = mask_first(kk);
         __m512 r[16];
+        for (int i = 0; i < mr; ++i)
+          _mm_prefetch(reinterpret_cast<const char*>(ai + i * rs + p0 + 32), _MM_HINT_T0);
         for (int i = 0; i < 16; ++i)
           r[i] = i < mr ? _mm512_maskz_loadu_ps(km, ai + i * rs + p0) : _mm512_setzero_ps();
         transpose16(r);
@@ -158,6 +160,9 @@ inline void pack_b(index kc, index nc, const float* b, index rs, index cs, float
           const index kk = std::min<index>(16, kc - p0);
           const __mmask16 km = mask_first(kk);
           __m512 r[16];
+          // The 16 source rows are 16 streams: fetch each one two blocks ahead.
+          for (int j = 0; j < cols; ++j)
+            _mm_prefetch(reinterpret_cast<const char*>(bj + (h + j) * cs + p0 + 32), _MM_HINT_T0);
           for (int j = 0; j < 16; ++j)
             r[j] =
                 j < cols ? _mm512_maskz_loadu_ps(km, bj + (h + j) * cs + p0) : _mm512_setzero_ps();
@@ -180,10 +185,22 @@ template <bool kPackedA>
 inline void micro_kernel(index kc, const float* __restrict pa, index lda,
                          const float* __restrict pb, float* c, index ldc, float alpha, float beta,
                          index mr, index nr, const float* bias) {
+  // Every loop over the kMR rows is unrolled, so the 2·kMR accumulators stay in registers
+  // (a runtime-indexed loop would make GCC keep a stack copy, zeroed and spilled per call).
   __m512 c0[kMR], c1[kMR];
-  for (int i = 0; i < kMR; ++i) c0[i] = c1[i] = _mm512_setzero_ps();
+  // The C tile is written (and for beta != 0 read) after the kc-deep loop: fetch it now.
+#pragma GCC unroll 12
+  for (int i = 0; i < kMR; ++i) {
+    c0[i] = c1[i] = _mm512_setzero_ps();
+    if (i < mr) {
+      _mm_prefetch(reinterpret_cast<const char*>(c + i * ldc), _MM_HINT_T0);
+      _mm_prefetch(reinterpret_cast<const char*>(c + i * ldc + 16), _MM_HINT_T0);
+    }
+  }
   for (index p = 0; p < kc; ++p) {
     const __m512 b0 = _mm512_load_ps(pb), b1 = _mm512_load_ps(pb + 16);
+    if constexpr (kPackedA) _mm_prefetch(reinterpret_cast<const char*>(pa + 8 * kMR), _MM_HINT_T0);
+#pragma GCC unroll 12
     for (int i = 0; i < kMR; ++i) {
       const __m512 a = _mm512_set1_ps(kPackedA ? pa[i] : pa[i * lda]);
       c0[i] = _mm512_fmadd_ps(a, b0, c0[i]);
@@ -200,6 +217,7 @@ inline void micro_kernel(index kc, const float* __restrict pa, index lda,
     bias1 = _mm512_maskz_loadu_ps(m1, bias + 16);
   }
   if (mr == kMR && nr == kNR) {
+#pragma GCC unroll 12
     for (int i = 0; i < kMR; ++i) {
       float* ci = c + i * ldc;
       __m512 r0 = _mm512_fmadd_ps(va, c0[i], bias0), r1 = _mm512_fmadd_ps(va, c1[i], bias1);
@@ -215,16 +233,18 @@ inline void micro_kernel(index kc, const float* __restrict pa, index lda,
     }
     return;
   }
+#pragma GCC unroll 12
   for (int i = 0; i < kMR; ++i) {
-    if (i >= mr) break;
-    float* ci = c + i * ldc;
-    __m512 r0 = _mm512_fmadd_ps(va, c0[i], bias0), r1 = _mm512_fmadd_ps(va, c1[i], bias1);
-    if (beta != 0.0f) {
-      r0 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m0, ci), r0);
-      r1 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m1, ci + 16), r1);
+    if (i < mr) {
+      float* ci = c + i * ldc;
+      __m512 r0 = _mm512_fmadd_ps(va, c0[i], bias0), r1 = _mm512_fmadd_ps(va, c1[i], bias1);
+      if (beta != 0.0f) {
+        r0 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m0, ci), r0);
+        r1 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m1, ci + 16), r1);
+      }
+      _mm512_mask_storeu_ps(ci, m0, r0);
+      _mm512_mask_storeu_ps(ci + 16, m1, r1);
     }
-    _mm512_mask_storeu_ps(ci, m0, r0);
-    _mm512_mask_storeu_ps(ci + 16, m1, r1);
   }
 }
 
