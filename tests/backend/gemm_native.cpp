@@ -9,6 +9,7 @@
 #include <iterator>
 #include <limits>
 #include <random>
+#include <string>
 #include <tuple>
 
 #include "gmap/backend/cpu.hpp"
@@ -174,6 +175,78 @@ TEST(SgemmAvx512, ZeroDepthScalesC) {
   C.setConstant(std::numeric_limits<float>::quiet_NaN());
   sg::sgemm(3, 4, 0, 1.0f, nullptr, 0, 1, nullptr, 4, 1, 0.0f, C.data(), 4);
   EXPECT_TRUE((C.array() == 0.0f).all());
+}
+
+// The fused store: C = A·Bᵀ + bias + R and G = GELU(C), against the double oracle (GELU by
+// std::erf), for one depth pass, several (k > kKC) and edge tiles; R and G with their own row
+// strides; then k = 0 (only bias + R) and the threaded backend::Cpu::linear_epilogue split both
+// ways (by columns: n > m; by rows: m > n).
+double gelu_d(double x) { return 0.5 * x * (1 + std::erf(x / std::sqrt(2.0))); }
+void expect_epilogue(const Mf& C, const Mf& G, const Oracle& o, const Mf& bias, const Mf& R,
+                     const std::string& what) {
+  const double eps = gmap::tol<float>::eps();
+  for (Idx i = 0; i < C.rows(); ++i)
+    for (Idx j = 0; j < C.cols(); ++j) {
+      const double c = o.value(i, j) + double(bias(0, j)) + double(R(i, j));
+      const double bc = o.bound(i, j) + 2 * eps * (std::abs(c) + 1);
+      ASSERT_LE(std::abs(double(C(i, j)) - c), bc) << what << " C(" << i << "," << j << ")";
+      // GELU' ≤ 1.13; the float erf is good to a few ulp of 1 + erf.
+      const double g = gelu_d(c), bg = 1.2 * bc + 8 * eps * (std::abs(c) + 1);
+      ASSERT_LE(std::abs(double(G(i, j)) - g), bg) << what << " G(" << i << "," << j << ")";
+    }
+}
+
+TEST(SgemmAvx512, EpilogueBiasResidualGeluMatchOracle) {
+  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  std::mt19937 rng(21);
+  for (auto [m, n, k] : {std::tuple<Idx, Idx, Idx>{12, 32, 256},
+                         {13, 33, 257},
+                         {50, 77, 300},
+                         {1, 1, 1},
+                         {100, 40, 600},
+                         {7, 100, 5}}) {
+    Mf A(m, k), W(n, k), bias(1, n), R(m, n + 3), C(m, n), G(m, n + 5);
+    fill(A, rng);
+    fill(W, rng);
+    fill(bias, rng);
+    fill(R, rng);
+    C.setConstant(std::numeric_limits<float>::quiet_NaN());  // beta = 0 must not read C
+    const Oracle o = oracle(A, false, W, true, 1.0f, 0.0f, C);
+    const sg::Epilogue ep{bias.data(), R.data(), R.cols(), G.data(), G.cols()};
+    sg::sgemm(m, n, k, 1.0f, A.data(), k, 1, W.data(), 1, k, 0.0f, C.data(), n, ep);
+    expect_epilogue(
+        C, G.leftCols(n), o, bias, R.leftCols(n),
+        "m=" + std::to_string(m) + " n=" + std::to_string(n) + " k=" + std::to_string(k));
+  }
+  // k = 0: C = bias + R, G = GELU(C).
+  Mf bias(1, 5), R(3, 5), C(3, 5), G(3, 5);
+  fill(bias, rng);
+  fill(R, rng);
+  sg::sgemm(3, 5, 0, 1.0f, nullptr, 0, 1, nullptr, 1, 0, 0.0f, C.data(), 5,
+            sg::Epilogue{bias.data(), R.data(), 5, G.data(), 5});
+  const Mf A0(3, 0), W0(5, 0);
+  expect_epilogue(C, G, oracle(A0, false, W0, true, 1.0f, 0.0f, C), bias, R, "k=0");
+}
+
+TEST(CpuLinearEpilogue, ThreadedSplitsMatchOracle) {
+  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  std::mt19937 rng(22);
+  for (auto [m, n, k] : {std::tuple<Idx, Idx, Idx>{200, 300, 40}, {300, 100, 80}}) {
+    Mf X(m, k), W(n, k), b(1, n), R(m, n), Y, G;
+    fill(X, rng);
+    fill(W, rng);
+    fill(b, rng);
+    fill(R, rng);
+    gmap::backend::Cpu::linear_epilogue(X, W, &b, &R, Y, &G);
+    ASSERT_EQ(Y.rows(), m);
+    ASSERT_EQ(G.cols(), n);
+    expect_epilogue(Y, G, oracle(X, false, W, true, 1.0f, 0.0f, Y), b, R,
+                    "threaded m=" + std::to_string(m));
+    // Without bias, residual and GELU it is the plain product.
+    Mf Y2;
+    gmap::backend::Cpu::linear_epilogue(X, W, nullptr, nullptr, Y2, nullptr);
+    EXPECT_TRUE(close(Y2, oracle(X, false, W, true, 1.0f, 0.0f, Y2)));
+  }
 }
 #endif  // GMAP_HAS_SGEMM_AVX512
 

@@ -86,6 +86,30 @@ TEST(MultiHeadAttention, GradientCheckReferenceAndCpu) {
   }
 }
 
+// The residual form TransformerBlock uses (fused into proj's store on backend::Cpu with AVX-512,
+// i.e. in this file's native build): residual + forward, the same input gradient afterwards,
+// and a clear error for a residual of the wrong shape or aliasing out.
+TEST(MultiHeadAttention, ForwardCachedResidualIsResidualPlusForward) {
+  using Mf = gmap::RowMatrix<float>;
+  nn::MultiHeadAttention<float> mha(32, 4);
+  gmap::test_nn::randomize(mha, 15, -0.2, 0.2);
+  const Mf x = random_matrix<float>(2 * 20, 32, 16), r = random_matrix<float>(2 * 20, 32, 17);
+  const Mf dy = random_matrix<float>(2 * 20, 32, 18);
+  nn::MultiHeadAttention<float>::Cache c1, c2;
+  const Mf y = mha.forward(x, c1, 2);
+  const Mf dx1 = mha.backward(dy, c1);
+  c2.qkv.x = x;
+  Mf out;
+  EXPECT_EQ(&mha.forward_cached_residual(c2, 2, r, out), &out);
+  const Mf expect = r + y;
+  EXPECT_TRUE(gmap::testing::allclose(out, expect, 4 * gmap::tol<float>::eps(), 0).ok);
+  const Mf dx2 = mha.backward(dy, c2);
+  EXPECT_TRUE(gmap::testing::allclose(dx2, dx1, 4 * gmap::tol<float>::eps(), 0).ok);
+  EXPECT_THROW(mha.forward_cached_residual(c2, 2, Mf(40, 31), out), gmap::invalid_argument);
+  EXPECT_THROW(mha.forward_cached_residual(c2, 2, out, out), gmap::invalid_argument);
+  EXPECT_THROW(mha.forward_cached_residual(c2, 3, r, out), gmap::invalid_argument);
+}
+
 TEST(MultiHeadAttention, CpuMatchesReferenceAndFloatMatchesDouble) {
   nn::MultiHeadAttention<float, Reference> ref(64, 4);
   nn::MultiHeadAttention<float, Cpu> cpu(64, 4);

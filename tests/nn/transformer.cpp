@@ -40,6 +40,39 @@ TEST(Mlp, ForwardIsFc2GeluFc1AndGradientCheck) {
   gmap::test_nn::expect_gradients_match(mlp, x, fwd, 3);
 }
 
+// The residual form TransformerBlock uses (fused into fc2's store on backend::Cpu with AVX-512,
+// i.e. in this file's native build; added afterwards elsewhere): residual + forward, the same
+// backward afterwards, and a clear error for a residual of the wrong shape or aliasing out.
+TEST(Mlp, ForwardCachedResidualIsResidualPlusForward) {
+  using Mf = gmap::RowMatrix<float>;
+  nn::Mlp<float> mlp(24, 40);
+  gmap::test_nn::randomize(mlp, 11);
+  const Mf x = random_matrix<float>(50, 24, 12), r = random_matrix<float>(50, 24, 13);
+  const Mf dy = random_matrix<float>(50, 24, 14);
+  nn::Mlp<float>::Cache c1, c2;
+  const Mf y = mlp.forward(x, c1);
+  const Mf dx1 = mlp.backward(dy, c1);
+  const auto grads = [&] {
+    std::vector<Mf> g;
+    for (auto& p : mlp.parameters()) g.emplace_back(p.grad);
+    return g;
+  };
+  const auto g1 = grads();
+  mlp.zero_grad();
+  c2.fc1.x = x;
+  Mf out;
+  EXPECT_EQ(&mlp.forward_cached_residual(c2, r, out), &out);
+  const Mf expect = r + y;
+  EXPECT_TRUE(gmap::testing::allclose(out, expect, 4 * gmap::tol<float>::eps(), 0).ok);
+  const Mf dx2 = mlp.backward(dy, c2);
+  EXPECT_TRUE(gmap::testing::allclose(dx2, dx1, 4 * gmap::tol<float>::eps(), 0).ok);
+  const auto g2 = grads();
+  for (std::size_t i = 0; i < g1.size(); ++i)
+    EXPECT_TRUE(gmap::testing::allclose(g2[i], g1[i], 8 * gmap::tol<float>::eps(), 0).ok) << i;
+  EXPECT_THROW(mlp.forward_cached_residual(c2, Mf(49, 24), out), gmap::invalid_argument);
+  EXPECT_THROW(mlp.forward_cached_residual(c2, out, out), gmap::invalid_argument);
+}
+
 TEST(TransformerBlock, ContractAndPreNormForward) {
   // The contract, spelled exactly (small sizes).
   gmap::nn::TransformerBlock<float> block(/*dim=*/12, /*heads=*/3, /*mlp_ratio=*/4.0);

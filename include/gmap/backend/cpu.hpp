@@ -111,7 +111,7 @@ struct Cpu {
                        transpose_a ? A.rowStride() : A.colStride(), B.derived().data(),
                        transpose_b ? B.colStride() : B.rowStride(),
                        transpose_b ? B.rowStride() : B.colStride(), 0.0f, C.data(), C.rowStride(),
-                       bias.derived().data());
+                       detail::avx512::Epilogue{bias.derived().data()});
         return;
       }
     }
@@ -140,15 +140,33 @@ struct Cpu {
   }
 
 #if defined(GMAP_HAS_SGEMM_AVX512)
+  /// Y = X·Wᵀ + 1·b (+ R) for row-major float matrices (X: N × I, W: O × I, b: 1 × O or null,
+  /// R: N × O or null) and, when G is not null, G = GELU(Y) from the same store (Y keeps the
+  /// pre-activation): the fused epilogues of nn::Mlp (fc1 + GELU) and nn::TransformerBlock
+  /// (the residual sums). Y and G are resized; R must be neither Y nor G.
+  static void linear_epilogue(const RowMatrix<float>& X, const RowMatrix<float>& W,
+                              const RowMatrix<float>* b, const RowMatrix<float>* R,
+                              RowMatrix<float>& Y, RowMatrix<float>* G) {
+    const std::ptrdiff_t m = X.rows(), n = W.rows(), k = X.cols();
+    GMAP_ASSERT(W.cols() == k && (!b || b->size() == n) &&
+                    (!R || (R->rows() == m && R->cols() == n && R != &Y && R != G)),
+                "Cpu::linear_epilogue: shape mismatch or aliasing");
+    if (Y.rows() != m || Y.cols() != n) Y.resize(m, n);
+    if (G && (G->rows() != m || G->cols() != n)) G->resize(m, n);
+    const detail::avx512::Epilogue ep{b ? b->data() : nullptr, R ? R->data() : nullptr, n,
+                                      G ? G->data() : nullptr, n};
+    sgemm_threaded(m, n, k, 1.0f, X.data(), k, 1, W.data(), 1, k, 0.0f, Y.data(), n, ep);
+  }
+
   /// The AVX-512 GEMM split over the pool; see detail::avx512::sgemm for the arguments.
   static void sgemm_threaded(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, float alpha,
                              const float* a, std::ptrdiff_t ars, std::ptrdiff_t acs, const float* b,
                              std::ptrdiff_t brs, std::ptrdiff_t bcs, float beta, float* c,
-                             std::ptrdiff_t ldc, const float* bias = nullptr) {
+                             std::ptrdiff_t ldc, const detail::avx512::Epilogue& ep = {}) {
     namespace sg = detail::avx512;
     const unsigned threads = ThreadPool::global().threads();
     if (threads == 1 || double(m) * double(n) * double(k) < parallel_min_mnk) {
-      sg::sgemm(m, n, k, alpha, a, ars, acs, b, brs, bcs, beta, c, ldc, bias);
+      sg::sgemm(m, n, k, alpha, a, ars, acs, b, brs, bcs, beta, c, ldc, ep);
       return;
     }
     // Split the larger side of C in whole micro-tiles; each part packs its own panels.
@@ -163,10 +181,10 @@ struct Cpu {
       if (hi <= lo) return;
       if (by_cols)
         sg::sgemm(m, hi - lo, k, alpha, a, ars, acs, b + lo * bcs, brs, bcs, beta, c + lo, ldc,
-                  bias ? bias + lo : nullptr);
+                  ep.at(0, lo));
       else
         sg::sgemm(hi - lo, n, k, alpha, a + lo * ars, ars, acs, b, brs, bcs, beta, c + lo * ldc,
-                  ldc, bias);
+                  ldc, ep.at(lo, 0));
     });
   }
 #endif

@@ -56,11 +56,30 @@ class Mlp {
   /// forward() on the input already stored in `cache.fc1.x` (N × in), e.g. swapped in by the
   /// caller instead of copied (TransformerBlock does so with norm2's output).
   const Matrix& forward_cached(Cache& cache) const {
-    fc1_.forward_cached(cache.fc1);
-    cache.act.x.swap(cache.fc1.y);
-    act_.forward_cached(cache.act);
-    cache.fc2.x.swap(cache.act.y);
+    hidden_forward(cache);
     return fc2_.forward_cached(cache.fc2);
+  }
+  /// out = residual + forward_cached(cache), the residual sum fused into fc2's store where the
+  /// backend can (TransformerBlock's x₁ + mlp(norm2(x₁))); cache.fc2.y is then not written.
+  /// residual: N × out_features, another matrix than `out`.
+  /// @throws gmap::invalid_argument for a residual of another shape
+  const Matrix& forward_cached_residual(Cache& cache, const Matrix& residual, Matrix& out) const {
+    hidden_forward(cache);
+    if (residual.rows() != cache.fc2.x.rows() || residual.cols() != fc2_.out_features() ||
+        &residual == &out)
+      detail::raise<invalid_argument>("Mlp::forward_cached_residual", "residual is ",
+                                      residual.rows(), "x", residual.cols(), ", expected ",
+                                      cache.fc2.x.rows(), "x", fc2_.out_features(),
+                                      " and another matrix than out");
+    if constexpr (detail::fused_epilogue<Backend, Scalar>) {
+      Backend::linear_epilogue(cache.fc2.x, fc2_.weight(), fc2_.has_bias() ? &fc2_.bias() : nullptr,
+                               &residual, out, nullptr);
+    } else {
+      const Matrix& y = fc2_.forward_cached(cache.fc2);
+      detail::ensure_shape(out, y.rows(), y.cols());
+      out = residual + y;
+    }
+    return out;
   }
   /// Backward; ACCUMULATES into fc1/fc2 gradients.  @param[in] dy N × out  @return dx, N × in
   template <class Derived>
@@ -82,6 +101,23 @@ class Mlp {
   Linear<Scalar, Backend>& fc2() { return fc2_; }
 
  private:
+  // fc1 and GELU: the pre-activation lands in cache.act.x and GELU's output in cache.fc2.x, by
+  // one fused store where the backend can, else by swapping each output into the next cache.
+  void hidden_forward(Cache& cache) const {
+    if constexpr (detail::fused_epilogue<Backend, Scalar>) {
+      if (cache.fc1.x.cols() != fc1_.in_features())
+        detail::raise<invalid_argument>("Mlp::forward", "input has ", cache.fc1.x.cols(),
+                                        " columns, expected ", fc1_.in_features());
+      Backend::linear_epilogue(cache.fc1.x, fc1_.weight(), fc1_.has_bias() ? &fc1_.bias() : nullptr,
+                               nullptr, cache.act.x, &cache.fc2.x);
+    } else {
+      fc1_.forward_cached(cache.fc1);
+      cache.act.x.swap(cache.fc1.y);
+      act_.forward_cached(cache.act);
+      cache.fc2.x.swap(cache.act.y);
+    }
+  }
+
   Linear<Scalar, Backend> fc1_, fc2_;
   GELU<Scalar, Backend> act_;
 };

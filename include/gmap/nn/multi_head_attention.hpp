@@ -93,41 +93,30 @@ class MultiHeadAttention {
   /// caller instead of copied (TransformerBlock does so with norm1's output).
   /// @throws gmap::invalid_argument as forward()
   const Matrix& forward_cached(Cache& cache, Eigen::Index batch = 1) const {
-    const Matrix& x = cache.qkv.x;
-    if (x.cols() != c_)
-      detail::raise<invalid_argument>("MultiHeadAttention::forward_cached", "cache.qkv.x has ",
-                                      x.cols(), " columns, expected ", c_);
-    if (batch < 1 || x.rows() % batch != 0 || x.rows() == 0)
-      detail::raise<invalid_argument>("MultiHeadAttention::forward_cached", "cannot split ",
-                                      x.rows(), " rows into ", batch, " sequences");
-    using std::sqrt;
-    const Eigen::Index t = x.rows() / batch, d = c_ / h_;
-    const Scalar scale = Scalar(1) / sqrt(Scalar(d));
-    cache.batch = batch;
-    const Matrix& qkv = qkv_.forward_cached(cache.qkv);
-    Matrix& o = cache.proj.x;  // the heads' outputs are proj's input: write them in place
-    detail::ensure_shape(o, batch * t, c_);
-#if defined(GMAP_HAS_SGEMM_AVX512)
-    if constexpr (fused) {
-      detail::ensure_shape(cache.lse, batch * h_ * t, 1);
-      detail::avx512::attention_forward(batch, t, c_, h_, qkv.data(), o.data(), cache.lse.data());
-      return proj_forward_inplace(cache.proj);
-    }
-#endif
-    detail::ensure_shape(cache.p, batch * h_ * t, t);
-    Backend::parallel_for(batch * h_, [&](std::ptrdiff_t b0, std::ptrdiff_t e0, unsigned) {
-      for (std::ptrdiff_t bh = b0; bh < e0; ++bh) {
-        const Eigen::Index b = bh / h_, h = bh % h_;
-        auto q = qkv.block(b * t, h * d, t, d);
-        auto k = qkv.block(b * t, c_ + h * d, t, d);
-        auto v = qkv.block(b * t, 2 * c_ + h * d, t, d);
-        auto p = cache.p.middleRows(bh * t, t);
-        Backend::gemm(q, false, k, true, scale, Scalar(0), p);
-        detail::softmax_rows_inplace(p, 0, t);
-        Backend::gemm(p, false, v, false, Scalar(1), Scalar(0), o.block(b * t, h * d, t, d));
-      }
-    });
+    heads_forward(cache, batch, "MultiHeadAttention::forward_cached");
     return proj_forward_inplace(cache.proj);
+  }
+
+  /// out = residual + forward_cached(cache, batch), the residual sum fused into proj's store
+  /// where the backend can (TransformerBlock's x + attn(norm1(x))); cache.proj.y is then not
+  /// written. residual: (B·T) × C, another matrix than `out`.
+  /// @throws gmap::invalid_argument as forward(), or for a residual of another shape
+  const Matrix& forward_cached_residual(Cache& cache, Eigen::Index batch, const Matrix& residual,
+                                        Matrix& out) const {
+    heads_forward(cache, batch, "MultiHeadAttention::forward_cached_residual");
+    const Matrix& o = cache.proj.x;
+    if (residual.rows() != o.rows() || residual.cols() != c_ || &residual == &out)
+      detail::raise<invalid_argument>("MultiHeadAttention::forward_cached_residual", "residual is ",
+                                      residual.rows(), "x", residual.cols(), ", expected ",
+                                      o.rows(), "x", c_, " and another matrix than out");
+    if constexpr (detail::fused_epilogue<Backend, Scalar>) {
+      Backend::linear_epilogue(o, proj_.weight(), &proj_.bias(), &residual, out, nullptr);
+    } else {
+      const Matrix& y = proj_forward_inplace(cache.proj);
+      detail::ensure_shape(out, y.rows(), y.cols());
+      out = residual + y;
+    }
+    return out;
   }
 
   /// Backward; ACCUMULATES into the qkv and proj gradients.
@@ -203,6 +192,43 @@ class MultiHeadAttention {
                                       " must be a positive multiple of heads ", heads);
     return dim;
   }
+  // qkv = qkv(cache.qkv.x), then every head's output into cache.proj.x ((B·T) × C).
+  void heads_forward(Cache& cache, Eigen::Index batch, const char* who) const {
+    const Matrix& x = cache.qkv.x;
+    if (x.cols() != c_)
+      detail::raise<invalid_argument>(who, "cache.qkv.x has ", x.cols(), " columns, expected ", c_);
+    if (batch < 1 || x.rows() % batch != 0 || x.rows() == 0)
+      detail::raise<invalid_argument>(who, "cannot split ", x.rows(), " rows into ", batch,
+                                      " sequences");
+    using std::sqrt;
+    const Eigen::Index t = x.rows() / batch, d = c_ / h_;
+    const Scalar scale = Scalar(1) / sqrt(Scalar(d));
+    cache.batch = batch;
+    const Matrix& qkv = qkv_.forward_cached(cache.qkv);
+    Matrix& o = cache.proj.x;  // the heads' outputs are proj's input: write them in place
+    detail::ensure_shape(o, batch * t, c_);
+#if defined(GMAP_HAS_SGEMM_AVX512)
+    if constexpr (fused) {
+      detail::ensure_shape(cache.lse, batch * h_ * t, 1);
+      detail::avx512::attention_forward(batch, t, c_, h_, qkv.data(), o.data(), cache.lse.data());
+      return;
+    }
+#endif
+    detail::ensure_shape(cache.p, batch * h_ * t, t);
+    Backend::parallel_for(batch * h_, [&](std::ptrdiff_t b0, std::ptrdiff_t e0, unsigned) {
+      for (std::ptrdiff_t bh = b0; bh < e0; ++bh) {
+        const Eigen::Index b = bh / h_, h = bh % h_;
+        auto q = qkv.block(b * t, h * d, t, d);
+        auto k = qkv.block(b * t, c_ + h * d, t, d);
+        auto v = qkv.block(b * t, 2 * c_ + h * d, t, d);
+        auto p = cache.p.middleRows(bh * t, t);
+        Backend::gemm(q, false, k, true, scale, Scalar(0), p);
+        detail::softmax_rows_inplace(p, 0, t);
+        Backend::gemm(p, false, v, false, Scalar(1), Scalar(0), o.block(b * t, h * d, t, d));
+      }
+    });
+  }
+
   // proj.forward on its own cached input (already written by the heads), without a copy.
   const Matrix& proj_forward_inplace(typename Linear<Scalar, Backend>::Cache& pc) const {
     detail::ensure_shape(pc.y, pc.x.rows(), c_);

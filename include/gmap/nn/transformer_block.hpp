@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <cmath>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "gmap/backend/cpu.hpp"
@@ -70,16 +71,18 @@ class TransformerBlock {
                         Eigen::Index batch = 1) const {
     // x₁ = x + attn(norm1(x)). Each norm's output becomes the next layer's cached input by a
     // swap, not a copy (LayerNorm's backward does not use its y).
+    // The residual sums are fused into the stores of proj and fc2 where the backend can.
     norm1_.forward(x, cache.norm1);
     cache.attn.qkv.x.swap(cache.norm1.y);
-    const Matrix& a = attn_.forward_cached(cache.attn, batch);
-    add_rows(x, a, cache.x1);
+    if constexpr (std::is_same_v<Derived, Matrix>) {
+      attn_.forward_cached_residual(cache.attn, batch, x.derived(), cache.x1);
+    } else {
+      add_rows(x, attn_.forward_cached(cache.attn, batch), cache.x1);
+    }
     // y = x₁ + mlp(norm2(x₁))
     norm2_.forward(cache.x1, cache.norm2);
     cache.mlp.fc1.x.swap(cache.norm2.y);
-    const Matrix& m = mlp_.forward_cached(cache.mlp);
-    add_rows(cache.x1, m, cache.y);
-    return cache.y;
+    return mlp_.forward_cached_residual(cache.mlp, cache.x1, cache.y);
   }
 
   /// Backward; ACCUMULATES into every parameter gradient.

@@ -26,6 +26,8 @@
 #include <cstdlib>
 #include <new>
 
+#include "gmap/backend/detail/vector_math_avx512.hpp"
+
 // GCC 12 warns inside its own avx512fintrin.h that the masked loads use an uninitialized
 // pass-through operand (a false positive for maskz loads); keep the warning out of users' builds.
 #if defined(__GNUC__) && !defined(__clang__)
@@ -177,14 +179,45 @@ inline void pack_b(index kc, index nc, const float* b, index rs, index cs, float
   }
 }
 
-/// C[0:mr, 0:nr] = alpha·(Ã·B̃) + beta·C (+ bias[0:nr] on every row when bias is not null) for
-/// a kMR × kc panel Ã and a packed kc × kNR panel B̃; beta = 0 never reads C (NaN is ignored).
+/// What the store of a product adds to C, or derives from it, besides alpha·A·B + beta·C
+/// (every member optional). Pointers address the element that goes with C(0, 0).
+struct Epilogue {
+  const float* bias = nullptr;      ///< n floats added to every row of C
+  const float* residual = nullptr;  ///< m × n (row stride ldr) added to C: C = A·B + R
+  index ldr = 0;
+  float* gelu = nullptr;  ///< m × n (row stride ldg) receives GELU(C); C keeps the pre-activation
+  index ldg = 0;
+
+  /// The epilogue of the sub-block of C that starts at (i, j).
+  Epilogue at(index i, index j) const {
+    return {bias ? bias + j : nullptr, residual ? residual + i * ldr + j : nullptr, ldr,
+            gelu ? gelu + i * ldg + j : nullptr, ldg};
+  }
+  /// Of a product split over depth: bias and residual are added by the first pass (they then
+  /// accumulate like beta·C), GELU is taken by the last one (of the final C).
+  Epilogue pass(bool first, bool last) const {
+    return {first ? bias : nullptr, first ? residual : nullptr, ldr, last ? gelu : nullptr, ldg};
+  }
+};
+
+/// G[0:mr, 0:nr] = GELU(C[0:mr, 0:nr]) for a tile just stored (so read from L1).
+inline void gelu_tile(const float* c, index ldc, float* g, index ldg, index mr, index nr) {
+  for (index i = 0; i < mr; ++i)
+    for (index j = 0; j < nr; j += 16) {
+      const __mmask16 k = mask_first(nr - j);
+      _mm512_mask_storeu_ps(g + i * ldg + j, k, gelu_ps(_mm512_maskz_loadu_ps(k, c + i * ldc + j)));
+    }
+}
+
+/// C[0:mr, 0:nr] = alpha·(Ã·B̃) + beta·C (+ the epilogue's bias row and residual; its GELU
+/// output from the result) for a kMR × kc panel Ã and a packed kc × kNR panel B̃; beta = 0 never
+/// reads C (NaN is ignored).
 /// Ã is packed (kPackedA: element (i, p) at pa[p·kMR + i]) or read in place from a row-major
 /// block with all kMR rows present ((i, p) at pa[i·lda + p]).
 template <bool kPackedA>
 inline void micro_kernel(index kc, const float* __restrict pa, index lda,
                          const float* __restrict pb, float* c, index ldc, float alpha, float beta,
-                         index mr, index nr, const float* bias) {
+                         index mr, index nr, const Epilogue& ep) {
   // Every loop over the kMR rows is unrolled, so the 2·kMR accumulators stay in registers
   // (a runtime-indexed loop would make GCC keep a stack copy, zeroed and spilled per call).
   __m512 c0[kMR], c1[kMR];
@@ -212,10 +245,11 @@ inline void micro_kernel(index kc, const float* __restrict pa, index lda,
   const __m512 va = _mm512_set1_ps(alpha), vb = _mm512_set1_ps(beta);
   const __mmask16 m0 = mask_first(nr), m1 = mask_first(std::max<index>(0, nr - 16));
   __m512 bias0 = _mm512_setzero_ps(), bias1 = _mm512_setzero_ps();
-  if (bias) {
-    bias0 = _mm512_maskz_loadu_ps(m0, bias);
-    bias1 = _mm512_maskz_loadu_ps(m1, bias + 16);
+  if (ep.bias) {
+    bias0 = _mm512_maskz_loadu_ps(m0, ep.bias);
+    bias1 = _mm512_maskz_loadu_ps(m1, ep.bias + 16);
   }
+  const float* res = ep.residual;
   if (mr == kMR && nr == kNR) {
 #pragma GCC unroll 12
     for (int i = 0; i < kMR; ++i) {
@@ -228,9 +262,14 @@ inline void micro_kernel(index kc, const float* __restrict pa, index lda,
         r0 = _mm512_fmadd_ps(vb, _mm512_loadu_ps(ci), r0);
         r1 = _mm512_fmadd_ps(vb, _mm512_loadu_ps(ci + 16), r1);
       }
+      if (res) {
+        r0 = _mm512_add_ps(r0, _mm512_loadu_ps(res + i * ep.ldr));
+        r1 = _mm512_add_ps(r1, _mm512_loadu_ps(res + i * ep.ldr + 16));
+      }
       _mm512_storeu_ps(ci, r0);
       _mm512_storeu_ps(ci + 16, r1);
     }
+    if (ep.gelu) gelu_tile(c, ldc, ep.gelu, ep.ldg, mr, nr);
     return;
   }
 #pragma GCC unroll 12
@@ -242,19 +281,24 @@ inline void micro_kernel(index kc, const float* __restrict pa, index lda,
         r0 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m0, ci), r0);
         r1 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m1, ci + 16), r1);
       }
+      if (res) {
+        r0 = _mm512_add_ps(r0, _mm512_maskz_loadu_ps(m0, res + i * ep.ldr));
+        r1 = _mm512_add_ps(r1, _mm512_maskz_loadu_ps(m1, res + i * ep.ldr + 16));
+      }
       _mm512_mask_storeu_ps(ci, m0, r0);
       _mm512_mask_storeu_ps(ci + 16, m1, r1);
     }
   }
+  if (ep.gelu) gelu_tile(c, ldc, ep.gelu, ep.ldg, mr, nr);
 }
 
-/// C = alpha·op(A)·B̃ + beta·C (+ bias row) for one packed kc × n block B̃ (layout of pack_b),
+/// C = alpha·op(A)·B̃ + beta·C (+ epilogue) for one packed kc × n block B̃ (layout of pack_b),
 /// the rows of op(A) given by (a, rs, cs), k-offset already applied. A is packed into
 /// thread_buffer(0), except that a row-major A feeding few B panels (n ≤ 2·kNR, e.g. P·V with
 /// D = 64) is read in place: there the packing would cost as much as a third of the products.
 inline void macro_block(index m, index n, index kc, float alpha, const float* a, index ars,
                         index acs, const float* pb, float beta, float* c, index ldc,
-                        const float* bias) {
+                        const Epilogue& ep) {
   float* pa = thread_buffer(0).ensure(std::size_t(kMC) * kKC);
   if (acs == 1 && n <= 2 * kNR) {
     for (index ir = 0; ir < m; ir += kMR) {
@@ -264,11 +308,11 @@ inline void macro_block(index m, index n, index kc, float alpha, const float* a,
         const float* pbj = pb + (jr / kNR) * kc * kNR;
         const index nr = std::min<index>(kNR, n - jr);
         float* cij = c + ir * ldc + jr;
-        const float* bj = bias ? bias + jr : nullptr;
+        const Epilogue eij = ep.at(ir, jr);
         if (mr == kMR)
-          micro_kernel<false>(kc, a + ir * ars, ars, pbj, cij, ldc, alpha, beta, mr, nr, bj);
+          micro_kernel<false>(kc, a + ir * ars, ars, pbj, cij, ldc, alpha, beta, mr, nr, eij);
         else
-          micro_kernel<true>(kc, pa, 0, pbj, cij, ldc, alpha, beta, mr, nr, bj);
+          micro_kernel<true>(kc, pa, 0, pbj, cij, ldc, alpha, beta, mr, nr, eij);
       }
     }
     return;
@@ -281,35 +325,48 @@ inline void macro_block(index m, index n, index kc, float alpha, const float* a,
       const index nr = std::min<index>(kNR, n - jr);
       for (index ir = 0; ir < mc; ir += kMR)
         micro_kernel<true>(kc, pa + (ir / kMR) * kc * kMR, 0, pbj, c + (ic + ir) * ldc + jr, ldc,
-                           alpha, beta, std::min<index>(kMR, mc - ir), nr,
-                           bias ? bias + jr : nullptr);
+                           alpha, beta, std::min<index>(kMR, mc - ir), nr, ep.at(ic + ir, jr));
     }
   }
 }
 
-/// C = beta·C (+ bias row) (beta = 0 writes zeros, ignoring NaN) for an m × n row-major C.
-inline void scale_c(index m, index n, float beta, float* c, index ldc, const float* bias) {
-  for (index i = 0; i < m; ++i)
+/// C = beta·C (+ epilogue) (beta = 0 writes zeros, ignoring NaN) for an m × n row-major C.
+inline void scale_c(index m, index n, float beta, float* c, index ldc, const Epilogue& ep) {
+  for (index i = 0; i < m; ++i) {
     for (index j = 0; j < n; ++j)
-      c[i * ldc + j] = (beta == 0.0f ? 0.0f : beta * c[i * ldc + j]) + (bias ? bias[j] : 0.0f);
+      c[i * ldc + j] = (beta == 0.0f ? 0.0f : beta * c[i * ldc + j]) +
+                       (ep.bias ? ep.bias[j] : 0.0f) +
+                       (ep.residual ? ep.residual[i * ep.ldr + j] : 0.0f);
+  }
+  for (index i = 0; i < m && ep.gelu; i += kMR)
+    for (index j = 0; j < n; j += kNR)
+      gelu_tile(c + i * ldc + j, ldc, ep.gelu + i * ep.ldg + j, ep.ldg, std::min<index>(kMR, m - i),
+                std::min<index>(kNR, n - j));
 }
 
-/// Single-threaded C = alpha·op(A)·op(B) + beta·C (+ 1·biasᵀ when bias, n floats, is not null).
-/// op(A) is m × k with (i, p) at a[i·ars + p·acs]; op(B) is k × n with (p, j) at
-/// b[p·brs + j·bcs]; C is m × n row-major with row stride ldc and must not alias A or B.
+/// Single-threaded C = alpha·op(A)·op(B) + beta·C (+ the epilogue: bias row, residual, GELU
+/// output). op(A) is m × k with (i, p) at a[i·ars + p·acs]; op(B) is k × n with (p, j) at
+/// b[p·brs + j·bcs]; C is m × n row-major with row stride ldc and must not alias A, B or the
+/// epilogue's buffers.
 inline void sgemm(index m, index n, index k, float alpha, const float* a, index ars, index acs,
                   const float* b, index brs, index bcs, float beta, float* c, index ldc,
-                  const float* bias = nullptr) {
+                  const Epilogue& ep) {
   if (m <= 0 || n <= 0) return;
-  if (k <= 0 || alpha == 0.0f) return scale_c(m, n, beta, c, ldc, bias);
+  if (k <= 0 || alpha == 0.0f) return scale_c(m, n, beta, c, ldc, ep);
   const index n_pad = (n + kNR - 1) / kNR * kNR;
   float* pb = thread_buffer(1).ensure(std::size_t(std::min<index>(k, kKC)) * n_pad);
   for (index pc = 0; pc < k; pc += kKC) {
     const index kc = std::min<index>(kKC, k - pc);
     pack_b(kc, n, b + pc * brs, brs, bcs, pb);
     macro_block(m, n, kc, alpha, a + pc * acs, ars, acs, pb, pc == 0 ? beta : 1.0f, c, ldc,
-                pc == 0 ? bias : nullptr);
+                ep.pass(pc == 0, pc + kc >= k));
   }
+}
+/// sgemm with only a bias row (n floats; none when null).
+inline void sgemm(index m, index n, index k, float alpha, const float* a, index ars, index acs,
+                  const float* b, index brs, index bcs, float beta, float* c, index ldc,
+                  const float* bias = nullptr) {
+  sgemm(m, n, k, alpha, a, ars, acs, b, brs, bcs, beta, c, ldc, Epilogue{bias});
 }
 
 /// Packs the columns [j0, j1) of op(B) (k × n; j0 a multiple of kNR, (p, j) at b[p·rs + j·cs])
@@ -329,10 +386,11 @@ inline void sgemm_prepacked(index m, index n, index k, float alpha, const float*
                             index acs, const float* pb, index n_pad, float beta, float* c,
                             index ldc, const float* bias = nullptr) {
   if (m <= 0 || n <= 0) return;
-  if (k <= 0 || alpha == 0.0f) return scale_c(m, n, beta, c, ldc, bias);
+  const Epilogue ep{bias};
+  if (k <= 0 || alpha == 0.0f) return scale_c(m, n, beta, c, ldc, ep);
   for (index pc = 0; pc < k; pc += kKC)
     macro_block(m, n, std::min<index>(kKC, k - pc), alpha, a + pc * acs, ars, acs, pb + pc * n_pad,
-                pc == 0 ? beta : 1.0f, c, ldc, pc == 0 ? bias : nullptr);
+                pc == 0 ? beta : 1.0f, c, ldc, ep.pass(pc == 0, pc + kKC >= k));
 }
 
 /// op(B) (k × n) packed once for many products with it (e.g. the keys of one attention head

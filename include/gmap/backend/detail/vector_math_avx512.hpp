@@ -1,12 +1,10 @@
 /// @file
-/// Vectorized float math for AVX-512: exp accurate to a few float ulp, used by the fused
-/// attention's softmax. (GELU keeps Eigen's vectorized erf: a Chebyshev erfc with a division
-/// measured 3× slower than Eigen's rational erf here.) Compiled only when __AVX512F__ is defined.
+/// Vectorized float math for AVX-512: exp accurate to a few float ulp (the fused attention's
+/// softmax) and erf / GELU (the GELU fused into a GEMM's store, nn::Mlp's fc1). Compiled only
+/// when __AVX512F__ is defined.
 #pragma once
 
-#include "gmap/backend/detail/sgemm_avx512.hpp"
-
-#if defined(GMAP_HAS_SGEMM_AVX512)
+#if defined(__AVX512F__)
 
 #include <immintrin.h>
 
@@ -37,10 +35,39 @@ inline __m512 exp_ps(__m512 x) {
   return _mm512_scalef_ps(p, n);
 }
 
+/// erf(x) for 16 floats: the odd/even 13/8-degree rational interpolant on [-4, 4] (outside it
+/// erf is ±1 in float) that Eigen's vectorized float erf evaluates, with the same operation
+/// order, so that the fused GELU and nn::GELU's Eigen path agree to the last bit or two.
+inline __m512 erf_ps(__m512 x) {
+  x = _mm512_max_ps(_mm512_min_ps(x, _mm512_set1_ps(4.0f)), _mm512_set1_ps(-4.0f));
+  const __m512 x2 = _mm512_mul_ps(x, x);
+  __m512 p = _mm512_fmadd_ps(x2, _mm512_set1_ps(-2.72614225801306e-10f),
+                             _mm512_set1_ps(2.77068142495902e-08f));
+  p = _mm512_fmadd_ps(x2, p, _mm512_set1_ps(-2.10102402082508e-06f));
+  p = _mm512_fmadd_ps(x2, p, _mm512_set1_ps(-5.69250639462346e-05f));
+  p = _mm512_fmadd_ps(x2, p, _mm512_set1_ps(-7.34990630326855e-04f));
+  p = _mm512_fmadd_ps(x2, p, _mm512_set1_ps(-2.95459980854025e-03f));
+  p = _mm512_fmadd_ps(x2, p, _mm512_set1_ps(-1.60960333262415e-02f));
+  p = _mm512_mul_ps(x, p);
+  __m512 q = _mm512_fmadd_ps(x2, _mm512_set1_ps(-1.45660718464996e-05f),
+                             _mm512_set1_ps(-2.13374055278905e-04f));
+  q = _mm512_fmadd_ps(x2, q, _mm512_set1_ps(-1.68282697438203e-03f));
+  q = _mm512_fmadd_ps(x2, q, _mm512_set1_ps(-7.37332916720468e-03f));
+  q = _mm512_fmadd_ps(x2, q, _mm512_set1_ps(-1.42647390514189e-02f));
+  return _mm512_div_ps(p, q);
+}
+
+/// GELU, exact erf form: ½·x·(1 + erf(x/√2)) for 16 floats.
+inline __m512 gelu_ps(__m512 x) {
+  const __m512 e = erf_ps(_mm512_mul_ps(x, _mm512_set1_ps(0.70710678118654752440f)));
+  return _mm512_mul_ps(_mm512_mul_ps(_mm512_set1_ps(0.5f), x),
+                       _mm512_add_ps(_mm512_set1_ps(1.0f), e));
+}
+
 }  // namespace gmap::detail::avx512
 
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic pop
 #endif
 
-#endif  // GMAP_HAS_SGEMM_AVX512
+#endif  // __AVX512F__

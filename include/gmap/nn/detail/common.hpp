@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <sstream>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "gmap/backend/backend.hpp"
@@ -28,6 +29,14 @@ void gemm_bias(const X& x, const W& w, const B& b, Y& y) {
     Backend::gemm(x, false, w, true, Scalar(1), Scalar(1), y);
   }
 }
+
+/// Whether Backend fuses a residual sum and a GELU into the store of its GEMM for Scalar
+/// (backend::Cpu::linear_epilogue: float on AVX-512).
+template <class Backend, class Scalar>
+inline constexpr bool fused_epilogue =
+    std::is_same_v<Scalar, float>&& requires(const RowMatrix<float>& m, RowMatrix<float>& y) {
+  Backend::linear_epilogue(m, m, &m, &m, y, &y);
+};
 
 /// Readable failure for a layer instantiated with something that is not a Backend.
 #define GMAP_NN_CHECK_BACKEND(B)                                                                \
