@@ -86,11 +86,12 @@ TEST(SgemmAvx512, Transpose16) {
 }
 
 // Raw pointer API on strided sub-blocks of larger matrices: every shape on both sides of the
-// micro-tile (12 × 32), the packing blocks (16, kMC = 144, kKC = 256) and tiny sizes.
+// micro-tile (12 × 32), the packing blocks (16, kMC = 144, kKC = 512) and tiny sizes.
 TEST(SgemmAvx512, MatchesOracleOverShapesTransposesAndStrides) {
   if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
   std::mt19937 rng(42);
-  const int edges[] = {1, 2, 5, 11, 12, 13, 15, 16, 17, 31, 32, 33, 47, 63, 64, 65, 143, 145, 257};
+  const int edges[] = {1,  2,  5,  11, 12, 13,  15,  16,  17,  31, 32,
+                       33, 47, 63, 64, 65, 143, 145, 257, 511, 513};
   std::uniform_int_distribution<int> pick(0, int(std::size(edges)) - 1);
   const float alphas[] = {1.0f, -0.75f, 2.0f};
   const float betas[] = {0.0f, 1.0f, -0.5f};

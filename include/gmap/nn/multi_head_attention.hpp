@@ -144,11 +144,7 @@ class MultiHeadAttention {
     detail::ensure_shape(cache.dp, cache.p.rows(), t);
     Backend::parallel_for(batch * h_, [&](std::ptrdiff_t b0, std::ptrdiff_t e0, unsigned) {
       for (std::ptrdiff_t bh = b0; bh < e0; ++bh) {
-        const Eigen::Index b = bh / h_, h = bh % h_;
-        auto q = qkv.block(b * t, h * d, t, d);
-        auto k = qkv.block(b * t, c_ + h * d, t, d);
-        auto v = qkv.block(b * t, 2 * c_ + h * d, t, d);
-        auto p = cache.p.middleRows(bh * t, t);
+        const auto [b, h, q, k, v, p] = head(qkv, cache.p, bh, t);
         auto dp = cache.dp.middleRows(bh * t, t);
         auto dO = dout.block(b * t, h * d, t, d);
         // forward was: O = P·V
@@ -192,6 +188,23 @@ class MultiHeadAttention {
                                       " must be a positive multiple of heads ", heads);
     return dim;
   }
+  // Head h of sequence b (bh = b·H + h, sequences of t rows): b, h, its Q, K and V columns of
+  // qkv (t × D each) and its t × t block of the probabilities p.
+  template <class QKV, class P>
+  auto head(const QKV& qkv, P& probabilities, Eigen::Index bh, Eigen::Index t) const {
+    const Eigen::Index b = bh / h_, h = bh % h_, d = c_ / h_;
+    struct Views {
+      Eigen::Index b, h;
+      decltype(qkv.block(0, 0, 0, 0)) q, k, v;
+      decltype(probabilities.middleRows(0, 0)) p;
+    };
+    return Views{b,
+                 h,
+                 qkv.block(b * t, h * d, t, d),
+                 qkv.block(b * t, c_ + h * d, t, d),
+                 qkv.block(b * t, 2 * c_ + h * d, t, d),
+                 probabilities.middleRows(bh * t, t)};
+  }
   // qkv = qkv(cache.qkv.x), then every head's output into cache.proj.x ((B·T) × C).
   void heads_forward(Cache& cache, Eigen::Index batch, const char* who) const {
     const Matrix& x = cache.qkv.x;
@@ -217,11 +230,7 @@ class MultiHeadAttention {
     detail::ensure_shape(cache.p, batch * h_ * t, t);
     Backend::parallel_for(batch * h_, [&](std::ptrdiff_t b0, std::ptrdiff_t e0, unsigned) {
       for (std::ptrdiff_t bh = b0; bh < e0; ++bh) {
-        const Eigen::Index b = bh / h_, h = bh % h_;
-        auto q = qkv.block(b * t, h * d, t, d);
-        auto k = qkv.block(b * t, c_ + h * d, t, d);
-        auto v = qkv.block(b * t, 2 * c_ + h * d, t, d);
-        auto p = cache.p.middleRows(bh * t, t);
+        auto [b, h, q, k, v, p] = head(qkv, cache.p, bh, t);
         Backend::gemm(q, false, k, true, scale, Scalar(0), p);
         detail::softmax_rows_inplace(p, 0, t);
         Backend::gemm(p, false, v, false, Scalar(1), Scalar(0), o.block(b * t, h * d, t, d));

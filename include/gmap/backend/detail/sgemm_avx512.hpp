@@ -4,9 +4,10 @@
 ///
 /// Loops, outer to inner: k in blocks of kKC (B's kKC × n block packed into kNR-wide panels),
 /// m in blocks of kMC (A's kMC × kKC block packed into kMR-tall panels, L2-resident), the B
-/// panels (kKC × kNR, L1-resident), the A panels, then the kMR × kNR micro-kernel that keeps
-/// its 2·kMR zmm accumulators in registers over the whole kKC depth. Panels are zero-padded, so
-/// the kernel always runs full tiles and only its store is masked at the edges.
+/// panels (kKC × kNR, streamed from L2 and reused by every A panel), the A panels, then the kMR ×
+/// kNR micro-kernel that keeps its 2·kMR zmm accumulators in registers over the whole kKC depth.
+/// Panels are zero-padded, so the kernel always runs full tiles and only its store is masked at the
+/// edges.
 ///
 /// Packing transposes 16 × 16 blocks in registers where the source is strided the wrong way
 /// (A not transposed, B transposed: the x·Wᵀ of Linear), so that no case is a scalar gather.
@@ -40,9 +41,12 @@ namespace gmap::detail::avx512 {
 
 using index = std::ptrdiff_t;
 
-inline constexpr int kMR = 12;   ///< micro-tile rows (broadcast from packed A)
-inline constexpr int kNR = 32;   ///< micro-tile columns (two zmm of packed B)
-inline constexpr int kKC = 256;  ///< depth of a packed block
+inline constexpr int kMR = 12;  ///< micro-tile rows (broadcast from packed A)
+inline constexpr int kNR = 32;  ///< micro-tile columns (two zmm of packed B)
+/// Depth of a packed block. 512 (rather than an L1-sized 256) makes the ViT layers' k = 384 and
+/// the attention's k = T = 512 single passes: C is then written once, never re-read, which
+/// measured 3–4% faster in the block (where C is not cache-hot), equal on lone GEMMs.
+inline constexpr int kKC = 512;
 inline constexpr int kMC = 144;  ///< rows of a packed A block (multiple of kMR)
 
 /// Grow-only, 64-byte aligned float storage.
