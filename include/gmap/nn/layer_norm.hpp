@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <cmath>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "gmap/backend/cpu.hpp"
@@ -91,8 +92,13 @@ class LayerNorm {
     const Eigen::Index n = dy.rows();
     detail::ensure_shape(cache.dx, n, c_);
     // forward was: y = x̂·γ + β
-    dweight_ += dy.cwiseProduct(cache.xhat).colwise().sum();
-    dbias_ += dy.colwise().sum();
+    if constexpr (std::is_same_v<Derived, Matrix>) {
+      detail::add_column_sums<Backend>(dy.derived(), &cache.xhat, dweight_);
+      detail::add_column_sums<Backend>(dy.derived(), static_cast<const Matrix*>(nullptr), dbias_);
+    } else {
+      dweight_ += dy.cwiseProduct(cache.xhat).colwise().sum();
+      dbias_ += dy.colwise().sum();
+    }
     Backend::parallel_for(n, [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned) {
       for (std::ptrdiff_t i = b; i < e; ++i) {
         // forward was: x̂ = (x − μ)·rstd

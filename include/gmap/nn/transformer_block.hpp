@@ -95,10 +95,10 @@ class TransformerBlock {
                                       "; call forward with this cache first");
     // forward was: y = x₁ + mlp(norm2(x₁))
     const Matrix& dh2 = mlp_.backward(dy, cache.mlp);
-    cache.dx1 = dy + norm2_.backward(dh2, cache.norm2);
+    add_rows(dy, norm2_.backward(dh2, cache.norm2), cache.dx1);
     // forward was: x₁ = x + attn(norm1(x))
     const Matrix& dh1 = attn_.backward(cache.dx1, cache.attn);
-    cache.dx = cache.dx1 + norm1_.backward(dh1, cache.norm1);
+    add_rows(cache.dx1, norm1_.backward(dh1, cache.norm1), cache.dx);
     return cache.dx;
   }
 
