@@ -51,7 +51,8 @@ void add_column_sums(const RowMatrix<Scalar>& a, const RowMatrix<Scalar>* b,
                                                      unsigned) {
     for (Eigen::Index c0 = q0 * kCols; c0 < std::min<Eigen::Index>(c, q1 * kCols); c0 += kCols) {
       const Eigen::Index w = std::min<Eigen::Index>(kCols, c - c0);
-      Scalar s[kCols] = {};
+      Scalar s[kCols];
+      std::fill_n(s, kCols, Scalar(0));  // Scalar(0), not {}: autodiff scalars
       for (Eigen::Index i = 0; i < n; ++i) {
         const Scalar* ai = a.data() + i * c + c0;
         if (b) {
