@@ -69,10 +69,9 @@ TEST(AttentionAvx512, SoftmaxRowSumsToOneAndReturnsLogSumExp) {
   }
 }
 
-// One sequence of T = 130 tokens (two row blocks, the second ragged), 2 heads of D = 8.
-TEST(AttentionAvx512, ForwardAndBackwardMatchNaiveDouble) {
-  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
-  const std::ptrdiff_t t = 130, c = 16, h = 2, d = c / h, b = 2;
+// B = 2 sequences of T tokens, 2 heads of D = 8; keep: the forward keeps P for the backward.
+static void check_against_naive_double(std::ptrdiff_t t, bool keep) {
+  const std::ptrdiff_t c = 16, h = 2, d = c / h, b = 2, lds = sg::attention_score_stride(t);
   std::mt19937 rng(3);
   std::uniform_real_distribution<float> u(-1.5f, 1.5f);
   std::vector<float> qkv(std::size_t(b * t * 3 * c)), dout(std::size_t(b * t * c));
@@ -80,13 +79,16 @@ TEST(AttentionAvx512, ForwardAndBackwardMatchNaiveDouble) {
   for (auto& v : dout) v = u(rng);
   std::vector<float> o(std::size_t(b * t * c)), lse(std::size_t(b * h * t));
   std::vector<float> dqkv(qkv.size(), std::nanf(""));  // every element must be written
-  sg::attention_forward(b, t, c, h, qkv.data(), o.data(), lse.data());
-  sg::attention_backward(b, t, c, h, qkv.data(), dout.data(), lse.data(), dqkv.data());
+  std::vector<float> kept(keep ? std::size_t(b * h * t * lds) : 0, std::nanf(""));
+  float* kp = keep ? kept.data() : nullptr;
+  sg::attention_forward(b, t, c, h, qkv.data(), o.data(), lse.data(), kp);
+  sg::attention_backward(b, t, c, h, qkv.data(), o.data(), dout.data(), lse.data(), kp,
+                         dqkv.data());
   auto Q = [&](std::ptrdiff_t s, std::ptrdiff_t i, std::ptrdiff_t part, std::ptrdiff_t hd,
                std::ptrdiff_t k) -> double {
     return qkv[std::size_t((s * t + i) * 3 * c + part * c + hd * d + k)];
   };
-  double err_o = 0, err_d = 0, scale_o = 0, scale_d = 0;
+  double err_o = 0, err_d = 0, err_p = 0, scale_o = 0, scale_d = 0;
   for (std::ptrdiff_t s = 0; s < b; ++s)
     for (std::ptrdiff_t hd = 0; hd < h; ++hd) {
       // P (T × T) in double, then O = P·V and the backward formulas.
@@ -101,7 +103,14 @@ TEST(AttentionAvx512, ForwardAndBackwardMatchNaiveDouble) {
         }
         for (std::ptrdiff_t j = 0; j < t; ++j)
           z += (P[std::size_t(i * t + j)] = std::exp(P[std::size_t(i * t + j)] - mx));
-        for (std::ptrdiff_t j = 0; j < t; ++j) P[std::size_t(i * t + j)] /= z;
+        for (std::ptrdiff_t j = 0; j < t; ++j) {
+          P[std::size_t(i * t + j)] /= z;
+          if (keep) {  // the kept probabilities, row (s·H + hd)·T + i
+            const float got = kept[std::size_t(((s * h + hd) * t + i) * lds + j)];
+            err_p = std::isnan(got) ? 1e300
+                                    : std::max(err_p, std::abs(P[std::size_t(i * t + j)] - got));
+          }
+        }
       }
       auto dO = [&](std::ptrdiff_t i, std::ptrdiff_t k) -> double {
         return dout[std::size_t((s * t + i) * c + hd * d + k)];
@@ -141,5 +150,19 @@ TEST(AttentionAvx512, ForwardAndBackwardMatchNaiveDouble) {
   // Sums of 130 products of O(1) float values through exp: eps^(3/4) relative to the scale.
   EXPECT_LE(err_o, gmap::tol<float>::eps_34() * scale_o);
   EXPECT_LE(err_d, gmap::tol<float>::eps_34() * scale_d);
+  EXPECT_LE(err_p, gmap::tol<float>::eps_34());
+}
+
+// T = 130: two row blocks, the second ragged; T = 1100: past the whole-head limit, so dK and dV
+// accumulate block by block.
+TEST(AttentionAvx512, ForwardAndBackwardMatchNaiveDouble) {
+  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  check_against_naive_double(130, false);
+  check_against_naive_double(1100, false);
+}
+TEST(AttentionAvx512, KeptProbabilitiesMatchNaiveDoubleAndGiveTheSameBackward) {
+  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  check_against_naive_double(130, true);
+  check_against_naive_double(1100, true);
 }
 #endif  // GMAP_HAS_SGEMM_AVX512

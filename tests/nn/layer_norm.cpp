@@ -56,6 +56,34 @@ TEST(LayerNorm, CpuMatchesReferenceAndFloatMatchesDouble) {
   gmap::test_nn::expect_same_results(cpu, dbl, x, fwd, fwd, tol, tol, 8);
 }
 
+// backward_add (the pre-norm block's residual gradient in the same pass): residual + backward,
+// the same parameter gradients, the cache's dx untouched, errors for a bad residual.
+TEST(LayerNorm, BackwardAddIsResidualPlusBackward) {
+  nn::LayerNorm<double, Cpu> ln(24);
+  gmap::test_nn::randomize(ln, 31);
+  const Md x = random_matrix(37, 24, 32), dy = random_matrix(37, 24, 33);
+  const Md r = random_matrix(37, 24, 34);
+  nn::LayerNorm<double, Cpu>::Cache c;
+  ln.forward(x, c);
+  ln.zero_grad();
+  const Md dx = ln.backward(dy, c);
+  const Md dgamma = ln.weight_grad(), dbeta = ln.bias_grad();
+  ln.zero_grad();
+  c.dx.setConstant(7.0);
+  Md out;
+  EXPECT_EQ(&ln.backward_add(dy, c, r, out), &out);
+  const Md expect = r + dx;
+  auto ok = gmap::testing::allclose(out, expect, 4 * gmap::tol<double>::eps(), 0);
+  EXPECT_TRUE(ok.ok) << ok.report;
+  EXPECT_TRUE(gmap::testing::allclose(ln.weight_grad(), dgamma, 0, 0).ok);
+  EXPECT_TRUE(gmap::testing::allclose(ln.bias_grad(), dbeta, 0, 0).ok);
+  EXPECT_EQ(c.dx.maxCoeff(), 7.0);
+  EXPECT_EQ(c.dx.minCoeff(), 7.0);
+  EXPECT_THROW(ln.backward_add(dy, c, Md(37, 23), out), gmap::invalid_argument);
+  EXPECT_THROW(ln.backward_add(dy, c, out, out), gmap::invalid_argument);
+  EXPECT_THROW(ln.backward_add(Md(36, 24), c, r, out), gmap::invalid_argument);
+}
+
 TEST(LayerNorm, LoadAndErrors) {
   nn::LayerNorm<float> ln(3);
   gmap::io::TensorMap w;

@@ -110,6 +110,46 @@ TEST(MultiHeadAttention, ForwardCachedResidualIsResidualPlusForward) {
   EXPECT_THROW(mha.forward_cached_residual(c2, 3, r, out), gmap::invalid_argument);
 }
 
+// Cache::keep_probabilities (the fused path stores P in the forward and the backward reuses it;
+// elsewhere P is always stored): the same results as the double oracle, for one and several
+// row blocks, and a later forward without it never lets the backward read the stale P.
+TEST(MultiHeadAttention, KeptProbabilitiesMatchDoubleAndNeverGoStale) {
+  nn::MultiHeadAttention<float, Cpu> cpu(32, 4);
+  nn::MultiHeadAttention<double, Reference> dbl(32, 4);
+  gmap::test_nn::randomize(dbl, 21, -0.3, 0.3);
+  gmap::test_nn::copy_parameters(cpu, dbl);
+  auto keep = [](auto& l, const auto& xx, auto& c) -> const auto& {
+    c.keep_probabilities = true;
+    return l.forward(xx, c, 2);
+  };
+  auto plain = [](auto& l, const auto& xx, auto& c) -> const auto& { return l.forward(xx, c, 2); };
+  const double tol = gmap::tol<float>::eps_12();  // as CpuMatchesDoubleOnLongSequences
+  for (Eigen::Index t : {20, 203}) {
+    const Md x = random_matrix(2 * t, 32, 22);
+    gmap::test_nn::expect_same_results(cpu, dbl, x, keep, plain, tol, tol, 23);
+  }
+  // Keep, then a forward on other data without keeping: the backward must recompute.
+  using Mf = gmap::RowMatrix<float>;
+  const Mf x1 = random_matrix<float>(2 * 30, 32, 24), x2 = random_matrix<float>(2 * 30, 32, 25);
+  const Mf dy = random_matrix<float>(2 * 30, 32, 26);
+  nn::MultiHeadAttention<float, Cpu>::Cache kept, fresh;
+  kept.keep_probabilities = true;
+  cpu.forward(x1, kept, 2);
+#if defined(GMAP_HAS_SGEMM_AVX512)
+  // The fused path holds P: rows of (B·H·T) × padded width, each summing to 1 over T columns.
+  ASSERT_EQ(kept.p.rows(), 2 * 4 * 30);
+  for (Eigen::Index i = 0; i < kept.p.rows(); ++i)
+    EXPECT_NEAR(kept.p.row(i).head(30).sum(), 1.0f, 8 * gmap::tol<float>::eps()) << i;
+#endif
+  kept.keep_probabilities = false;
+  cpu.forward(x2, kept, 2);
+  cpu.zero_grad();
+  const Mf dx_kept = cpu.backward(dy, kept);
+  cpu.forward(x2, fresh, 2);
+  const Mf dx_fresh = cpu.backward(dy, fresh);
+  EXPECT_TRUE(gmap::testing::allclose(dx_kept, dx_fresh, 0, 0).ok);
+}
+
 TEST(MultiHeadAttention, CpuMatchesReferenceAndFloatMatchesDouble) {
   nn::MultiHeadAttention<float, Reference> ref(64, 4);
   nn::MultiHeadAttention<float, Cpu> cpu(64, 4);

@@ -137,6 +137,13 @@ TEST(TransformerBlock, CpuMatchesReferenceAndFloatMatchesDouble) {
   const double tol = 4 * gmap::tol<float>::eps_12();
   gmap::test_nn::expect_same_results(cpu, ref, x, fwd, fwd, tol, tol, 11);
   gmap::test_nn::expect_same_results(cpu, dbl, x, fwd, fwd, tol, tol, 11);
+  // Training mode (Cache::keep_for_backward): the same results, batched.
+  auto keep = [](auto& l, const auto& xx, auto& c) -> const auto& {
+    c.keep_for_backward(true);
+    return l.forward(xx, c, 2);
+  };
+  auto plain = [](auto& l, const auto& xx, auto& c) -> const auto& { return l.forward(xx, c, 2); };
+  gmap::test_nn::expect_same_results(cpu, dbl, x, keep, plain, tol, tol, 12);
 }
 
 TEST(TransformerEncoder, GradientCheckWithAndWithoutPositions) {

@@ -85,31 +85,24 @@ class LayerNorm {
   /// @param[in] dy N × C  @return dx, N × C (reference to cache.dx)
   template <class Derived>
   const Matrix& backward(const Eigen::MatrixBase<Derived>& dy, Cache& cache) {
-    if (dy.rows() != cache.xhat.rows() || dy.cols() != c_)
-      detail::raise<invalid_argument>("LayerNorm::backward", "dy is ", dy.rows(), "x", dy.cols(),
-                                      ", expected ", cache.xhat.rows(), "x", c_,
-                                      "; call forward with this cache first");
-    const Eigen::Index n = dy.rows();
-    detail::ensure_shape(cache.dx, n, c_);
-    // forward was: y = x̂·γ + β
-    if constexpr (std::is_same_v<Derived, Matrix>) {
-      detail::add_column_sums<Backend>(dy.derived(), &cache.xhat, dweight_);
-      detail::add_column_sums<Backend>(dy.derived(), static_cast<const Matrix*>(nullptr), dbias_);
-    } else {
-      dweight_ += dy.cwiseProduct(cache.xhat).colwise().sum();
-      dbias_ += dy.colwise().sum();
-    }
-    Backend::parallel_for(n, [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned) {
-      for (std::ptrdiff_t i = b; i < e; ++i) {
-        // forward was: x̂ = (x − μ)·rstd
-        auto dxhat = cache.dx.row(i);
-        dxhat = dy.row(i).cwiseProduct(weight_);
-        const Scalar m1 = dxhat.sum() / Scalar(c_);
-        const Scalar m2 = dxhat.dot(cache.xhat.row(i)) / Scalar(c_);
-        dxhat = (dxhat.array() - m1 - cache.xhat.row(i).array() * m2) * cache.rstd(i, 0);
-      }
-    });
+    backward_impl<false>(dy, cache, dy, cache.dx, "LayerNorm::backward");
     return cache.dx;
+  }
+
+  /// out = residual + backward(dy, cache), the sum taken in the same pass (a pre-norm block's
+  /// x + f(norm(x)) backward: ∂/∂x = dy_out + LayerNorm's dx); cache.dx is not written.
+  /// residual: N × C, another matrix than `out`; out is resized.
+  /// @throws gmap::invalid_argument for a shape mismatch or aliasing
+  template <class Derived, class DerivedR>
+  const Matrix& backward_add(const Eigen::MatrixBase<Derived>& dy, Cache& cache,
+                             const Eigen::MatrixBase<DerivedR>& residual, Matrix& out) {
+    if (residual.rows() != cache.xhat.rows() || residual.cols() != c_ ||
+        static_cast<const void*>(&residual.derived()) == static_cast<const void*>(&out))
+      detail::raise<invalid_argument>("LayerNorm::backward_add", "residual is ", residual.rows(),
+                                      "x", residual.cols(), ", expected ", cache.xhat.rows(), "x",
+                                      c_, " and another matrix than out");
+    backward_impl<true>(dy, cache, residual, out, "LayerNorm::backward_add");
+    return out;
   }
 
   /// Resets the accumulated gradients to zero.
@@ -130,6 +123,40 @@ class LayerNorm {
   double eps() const { return eps_; }
 
  private:
+  // out = (with_residual ? residual : 0) + dx, accumulating dγ and dβ.
+  template <bool with_residual, class Derived, class DerivedR>
+  void backward_impl(const Eigen::MatrixBase<Derived>& dy, Cache& cache,
+                     const Eigen::MatrixBase<DerivedR>& residual, Matrix& out, const char* who) {
+    if (dy.rows() != cache.xhat.rows() || dy.cols() != c_)
+      detail::raise<invalid_argument>(who, "dy is ", dy.rows(), "x", dy.cols(), ", expected ",
+                                      cache.xhat.rows(), "x", c_,
+                                      "; call forward with this cache first");
+    const Eigen::Index n = dy.rows();
+    detail::ensure_shape(out, n, c_);
+    // forward was: y = x̂·γ + β
+    if constexpr (std::is_same_v<Derived, Matrix>) {
+      detail::add_column_sums<Backend>(dy.derived(), &cache.xhat, dweight_, &dbias_);
+    } else {
+      dweight_ += dy.cwiseProduct(cache.xhat).colwise().sum();
+      dbias_ += dy.colwise().sum();
+    }
+    Backend::parallel_for(n, [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned) {
+      for (std::ptrdiff_t i = b; i < e; ++i) {
+        // forward was: x̂ = (x − μ)·rstd
+        auto dxi = out.row(i);
+        dxi = dy.row(i).cwiseProduct(weight_);  // dx̂
+        const Scalar m1 = dxi.sum() / Scalar(c_);
+        const Scalar m2 = dxi.dot(cache.xhat.row(i)) / Scalar(c_);
+        if constexpr (with_residual)
+          dxi = ((dxi.array() - m1 - cache.xhat.row(i).array() * m2) * cache.rstd(i, 0) +
+                 residual.row(i).array())
+                    .matrix();
+        else
+          dxi = (dxi.array() - m1 - cache.xhat.row(i).array() * m2) * cache.rstd(i, 0);
+      }
+    });
+  }
+
   Eigen::Index c_;
   double eps_;
   Matrix weight_, bias_, dweight_, dbias_;

@@ -24,8 +24,9 @@ namespace gmap::nn {
 ///
 /// With float, backend::Cpu and an AVX-512 target the core is fused per block of query rows
 /// (backend/detail/attention_avx512.hpp): the forward keeps only each score row's log-sum-exp
-/// and the backward recomputes the probabilities, so no (B·H·T) × T matrix is stored. Other
-/// instantiations store P in the cache.
+/// and the backward recomputes the probabilities, so no (B·H·T) × T matrix is stored; with
+/// Cache::keep_probabilities the forward stores P and the backward reuses it (training, where
+/// the memory is affordable). Other instantiations always store P in the cache.
 ///
 /// Parameters: `qkv.weight` (3C × C), `qkv.bias` (3C,) when qkv_bias, `proj.weight` (C × C),
 /// `proj.bias` (C,).
@@ -42,11 +43,18 @@ class MultiHeadAttention {
   struct Cache {
     typename Linear<Scalar, Backend>::Cache qkv, proj;
     Matrix p;     ///< (B·H·T) × T, softmax probabilities, block (b·H + h) per sequence and head
-                  ///< (empty on the fused path)
+                  ///< (fused path: empty, or with keep_probabilities its rows padded to
+                  ///< detail::avx512::attention_score_stride(T) columns, the padding unspecified)
     Matrix dp;    ///< same shape, backward workspace (empty on the fused path)
     Matrix lse;   ///< (B·H·T) × 1, log-sum-exp of each score row (fused path only)
     Matrix dqkv;  ///< (B·T) × 3C, backward workspace
     Eigen::Index batch = 1;
+    /// Fused path only (the other paths always store P): whether forward keeps the
+    /// probabilities in `p` so that backward reads them instead of recomputing Q·Kᵀ and its
+    /// exponentials. Costs B·H·T² floats (6 MiB for one sequence of T = 512 with 6 heads) and
+    /// makes backward ~20% faster; leave it false for inference and long sequences.
+    bool keep_probabilities = false;
+    bool p_kept = false;  ///< set by forward: whether `p` holds this forward's kept P
   };
 
   /// @param dim      C, divisible by heads
@@ -136,8 +144,11 @@ class MultiHeadAttention {
     detail::ensure_shape(cache.dqkv, batch * t, 3 * c_);
 #if defined(GMAP_HAS_SGEMM_AVX512)
     if constexpr (fused) {
-      detail::avx512::attention_backward(batch, t, c_, h_, qkv.data(), dout.data(),
-                                         cache.lse.data(), cache.dqkv.data());
+      const bool kept = cache.p_kept && cache.p.rows() == batch * h_ * t &&
+                        cache.p.cols() == detail::avx512::attention_score_stride(t);
+      detail::avx512::attention_backward(batch, t, c_, h_, qkv.data(), cache.proj.x.data(),
+                                         dout.data(), cache.lse.data(),
+                                         kept ? cache.p.data() : nullptr, cache.dqkv.data());
       return qkv_.backward(cache.dqkv, cache.qkv);
     }
 #endif
@@ -223,7 +234,14 @@ class MultiHeadAttention {
 #if defined(GMAP_HAS_SGEMM_AVX512)
     if constexpr (fused) {
       detail::ensure_shape(cache.lse, batch * h_ * t, 1);
-      detail::avx512::attention_forward(batch, t, c_, h_, qkv.data(), o.data(), cache.lse.data());
+      float* keep = nullptr;
+      cache.p_kept = cache.keep_probabilities;
+      if (cache.keep_probabilities) {
+        detail::ensure_shape(cache.p, batch * h_ * t, detail::avx512::attention_score_stride(t));
+        keep = cache.p.data();
+      }
+      detail::avx512::attention_forward(batch, t, c_, h_, qkv.data(), o.data(), cache.lse.data(),
+                                        keep);
       return;
     }
 #endif

@@ -32,6 +32,10 @@ class TransformerBlock {
     typename MultiHeadAttention<Scalar, Backend>::Cache attn;
     typename Mlp<Scalar, Backend>::Cache mlp;
     Matrix x1, y, dx1, dx;
+    /// Training mode: the forward keeps the attention probabilities (6 MiB for one sequence
+    /// of T = 512 with 6 heads: B·H·T² floats) so that the backward does not recompute them;
+    /// see MultiHeadAttention::Cache::keep_probabilities. Same results.
+    void keep_for_backward(bool on) { attn.keep_probabilities = on; }
   };
 
   /// @param dim       C
@@ -95,10 +99,10 @@ class TransformerBlock {
                                       "; call forward with this cache first");
     // forward was: y = x₁ + mlp(norm2(x₁))
     const Matrix& dh2 = mlp_.backward(dy, cache.mlp);
-    add_rows(dy, norm2_.backward(dh2, cache.norm2), cache.dx1);
+    norm2_.backward_add(dh2, cache.norm2, dy, cache.dx1);  // dx₁ = dy + norm2'(dh2)
     // forward was: x₁ = x + attn(norm1(x))
     const Matrix& dh1 = attn_.backward(cache.dx1, cache.attn);
-    add_rows(cache.dx1, norm1_.backward(dh1, cache.norm1), cache.dx);
+    norm1_.backward_add(dh1, cache.norm1, cache.dx1, cache.dx);  // dx = dx₁ + norm1'(dh1)
     return cache.dx;
   }
 

@@ -76,19 +76,22 @@ inline index attention_score_stride(index t) { return (t + 15) / 16 * 16 + 16; }
 /// Forward core. qkv: (B·T) × 3C row-major (columns q, k, v, each H heads of D = C/H);
 /// o: (B·T) × C, receives [O_1 … O_H]; lse: B·H·T, row b·H·T + h·T + i gets the log-sum-exp of
 /// score row i of head h of sequence b. Parallel over (sequence, head, row block).
+/// keep_p: null, or (B·H·T) rows of attention_score_stride(T) floats that receive the softmax
+/// probabilities P (row b·H·T + h·T + i, columns [0, T)) for attention_backward to reuse.
 inline void attention_forward(index batch, index t, index c, index heads, const float* qkv,
-                              float* o, float* lse) {
+                              float* o, float* lse, float* keep_p = nullptr) {
   const index d = c / heads, ldq = 3 * c, rb = attention_row_block(t);
   const index lds = attention_score_stride(t), blocks = (t + rb - 1) / rb;
   const float scale = 1.0f / std::sqrt(float(d));
   gmap::parallel_for(batch * heads * blocks, [&](std::ptrdiff_t i0, std::ptrdiff_t i1, unsigned) {
     thread_local PackedB kt, v;
-    float* s = thread_buffer(2).ensure(std::size_t(rb) * lds);
+    float* buffer = keep_p ? nullptr : thread_buffer(2).ensure(std::size_t(rb) * lds);
     index packed = -1;
     for (index item = i0; item < i1; ++item) {
       const index bh = item / blocks, r0 = (item % blocks) * rb, rows = std::min(rb, t - r0);
       const index b = bh / heads, h = bh % heads;
       const float* base = qkv + b * t * ldq + h * d;
+      float* s = keep_p ? keep_p + (bh * t + r0) * lds : buffer;
       if (bh != packed) {
         kt.pack(d, t, base + c, 1, ldq);     // Kᵀ: (p, j) = K(j, p)
         v.pack(t, d, base + 2 * c, ldq, 1);  // V
@@ -96,31 +99,51 @@ inline void attention_forward(index batch, index t, index c, index heads, const 
       }
       // S = Q_blk·Kᵀ/√D: (rows, T)
       sgemm_packed(rows, scale, base + r0 * ldq, ldq, 1, kt, 0.0f, s, lds);
-      // E = exp(S − rowmax), P = E / rowsum(E): the division is applied to the D columns of
-      // O instead of the T columns of E.
+      // E = exp(S − rowmax), P = E / rowsum(E). Unless P is kept, the division is applied to the
+      // D columns of O instead of the T columns of E.
       float inv_sum[kAttentionRows];
       for (index i = 0; i < rows; ++i) {
         const auto [m, z] = exp_row(s + i * lds, t);
         lse[bh * t + r0 + i] = m + std::log(z);
         inv_sum[i] = 1.0f / z;
+        if (keep_p) scale_row(s + i * lds, t, inv_sum[i]);
       }
       // O_blk = P·V: (rows, D)
       float* ob = o + (b * t + r0) * c + h * d;
       sgemm_packed(rows, 1.0f, s, lds, 1, v, 0.0f, ob, c);
-      for (index i = 0; i < rows; ++i) scale_row(ob + i * c, d, inv_sum[i]);
+      if (!keep_p)
+        for (index i = 0; i < rows; ++i) scale_row(ob + i * c, d, inv_sum[i]);
     }
   });
 }
 
-/// Backward core: given dO = ∂L/∂[O_1 … O_H] ((B·T) × C), writes dqkv ((B·T) × 3C, every
-/// element) from qkv and the forward's lse. Per (sequence, head), per row block:
-/// P = exp(S − lse), dP = dO·Vᵀ, dS = P ⊙ (dP − rowsum(P ⊙ dP)), dQ = dS·K/√D,
-/// dK += dSᵀ·Q/√D, dV += Pᵀ·dO. Parallel over (sequence, head), since dK and dV accumulate
-/// over the row blocks. For T ≤ 1024 the blocks of P and dS are kept for the whole head (2·T²
-/// floats per thread, L3-resident) so that dK and dV are two depth-T products instead of
-/// T/rb depth-rb ones (17% faster at T = 512); longer sequences accumulate block by block.
+/// D_i = dO_i · O_i for the rows of one head block (FlashAttention-2's rowsum(dO ⊙ O), equal to
+/// Σ_j P_ij·dP_ij since O = P·V and dP = dO·Vᵀ): rows of d floats at row stride c.
+inline void attention_row_dots(index rows, index d, const float* dO, const float* o, index c,
+                               float* dots) {
+  for (index i = 0; i < rows; ++i) {
+    __m512 acc = _mm512_setzero_ps();
+    for (index j = 0; j < d; j += 16) {
+      const __mmask16 k = mask_first(d - j);
+      acc = _mm512_fmadd_ps(_mm512_maskz_loadu_ps(k, dO + i * c + j),
+                            _mm512_maskz_loadu_ps(k, o + i * c + j), acc);
+    }
+    dots[i] = _mm512_reduce_add_ps(acc);
+  }
+}
+
+/// Backward core: given dO = ∂L/∂[O_1 … O_H] ((B·T) × C) and the forward's output o ((B·T) × C),
+/// writes dqkv ((B·T) × 3C, every element) from qkv and the forward's lse. Per (sequence, head),
+/// per row block: P = exp(S − lse) (or read from kept_p, the forward's keep_p, skipping the
+/// Q·Kᵀ product and the exponentials), dP = dO·Vᵀ, dS = P ⊙ (dP − rowsum(dO ⊙ O)),
+/// dQ = dS·K/√D, dK += dSᵀ·Q/√D, dV += Pᵀ·dO. Parallel over (sequence, head), since dK and dV
+/// accumulate over the row blocks. For T ≤ 1024 the blocks of dS (and of a recomputed P) are
+/// kept for the whole head (T² floats each per thread) so that dK and dV are two depth-T
+/// products instead of T/rb depth-rb ones (17% faster at T = 512); longer sequences accumulate
+/// block by block.
 inline void attention_backward(index batch, index t, index c, index heads, const float* qkv,
-                               const float* dout, const float* lse, float* dqkv) {
+                               const float* o, const float* dout, const float* lse,
+                               const float* kept_p, float* dqkv) {
   const index d = c / heads, ldq = 3 * c, rb = attention_row_block(t);
   const index lds = attention_score_stride(t), blocks = (t + rb - 1) / rb;
   const float scale = 1.0f / std::sqrt(float(d));
@@ -128,46 +151,46 @@ inline void attention_backward(index batch, index t, index c, index heads, const
     thread_local PackedB kt, vt, kn;
     const bool whole = t <= 1024;
     const index kept = whole ? t : rb;  // rows of P and dS kept
-    float* p_all = thread_buffer(2).ensure(std::size_t(2) * kept * lds);
-    float* ds_all = p_all + kept * lds;
+    float* ds_all = thread_buffer(2).ensure(std::size_t(kept_p ? 1 : 2) * kept * lds);
+    float* p_all = kept_p ? nullptr : ds_all + kept * lds;
     for (index bh = i0; bh < i1; ++bh) {
       const index b = bh / heads, h = bh % heads;
       const float* base = qkv + b * t * ldq + h * d;
       float* dbase = dqkv + b * t * ldq + h * d;
-      kt.pack(d, t, base + c, 1, ldq);      // Kᵀ
-      vt.pack(d, t, base + 2 * c, 1, ldq);  // Vᵀ
-      kn.pack(t, d, base + c, ldq, 1);      // K
+      const float* p_head = kept_p ? kept_p + bh * t * lds : p_all;
+      if (!kept_p) kt.pack(d, t, base + c, 1, ldq);  // Kᵀ
+      vt.pack(d, t, base + 2 * c, 1, ldq);           // Vᵀ
+      kn.pack(t, d, base + c, ldq, 1);               // K
       for (index blk = 0; blk < blocks; ++blk) {
         const index r0 = blk * rb, rows = std::min(rb, t - r0);
         const float* q = base + r0 * ldq;
         const float* dO = dout + (b * t + r0) * c + h * d;
         const float beta = blk == 0 ? 0.0f : 1.0f;
-        float* p = whole ? p_all + r0 * lds : p_all;
+        const float* p = kept_p ? p_head + r0 * lds : whole ? p_all + r0 * lds : p_all;
         float* ds = whole ? ds_all + r0 * lds : ds_all;
-        // forward was: P = softmax(Q·Kᵀ/√D) = exp(S − lse)
-        sgemm_packed(rows, scale, q, ldq, 1, kt, 0.0f, p, lds);
-        for (index i = 0; i < rows; ++i) {
-          float* pi = p + i * lds;
-          const __m512 l = _mm512_set1_ps(lse[bh * t + r0 + i]);
-          for (index j = 0; j < t; j += 16) {
-            const __mmask16 k = mask_first(t - j);
-            _mm512_mask_storeu_ps(pi + j, k,
-                                  exp_ps(_mm512_sub_ps(_mm512_maskz_loadu_ps(k, pi + j), l)));
+        if (!kept_p) {
+          // forward was: P = softmax(Q·Kᵀ/√D) = exp(S − lse)
+          float* pw = p_all + (whole ? r0 * lds : 0);
+          sgemm_packed(rows, scale, q, ldq, 1, kt, 0.0f, pw, lds);
+          for (index i = 0; i < rows; ++i) {
+            float* pi = pw + i * lds;
+            const __m512 l = _mm512_set1_ps(lse[bh * t + r0 + i]);
+            for (index j = 0; j < t; j += 16) {
+              const __mmask16 k = mask_first(t - j);
+              _mm512_mask_storeu_ps(pi + j, k,
+                                    exp_ps(_mm512_sub_ps(_mm512_maskz_loadu_ps(k, pi + j), l)));
+            }
           }
         }
         // forward was: O = P·V
         if (!whole) sgemm(t, d, rows, 1.0f, p, 1, lds, dO, c, 1, beta, dbase + 2 * c, ldq);  // dV
         sgemm_packed(rows, 1.0f, dO, c, 1, vt, 0.0f, ds, lds);  // dP = dO·Vᵀ
+        float dots[kAttentionRows];
+        attention_row_dots(rows, d, dO, o + (b * t + r0) * c + h * d, c, dots);
         for (index i = 0; i < rows; ++i) {
-          float* pi = p + i * lds;
+          const float* pi = p + i * lds;
           float* di = ds + i * lds;
-          __m512 acc = _mm512_setzero_ps();
-          for (index j = 0; j < t; j += 16) {
-            const __mmask16 k = mask_first(t - j);
-            acc = _mm512_fmadd_ps(_mm512_maskz_loadu_ps(k, pi + j),
-                                  _mm512_maskz_loadu_ps(k, di + j), acc);
-          }
-          const __m512 dot = _mm512_set1_ps(_mm512_reduce_add_ps(acc));
+          const __m512 dot = _mm512_set1_ps(dots[i]);
           for (index j = 0; j < t; j += 16) {
             const __mmask16 k = mask_first(t - j);
             const __m512 dp = _mm512_maskz_loadu_ps(k, di + j);
@@ -181,7 +204,7 @@ inline void attention_backward(index batch, index t, index c, index heads, const
       }
       if (whole) {
         // dV = Pᵀ·dO, dK = dSᵀ·Q/√D over the whole head
-        sgemm(t, d, t, 1.0f, p_all, 1, lds, dout + b * t * c + h * d, c, 1, 0.0f, dbase + 2 * c,
+        sgemm(t, d, t, 1.0f, p_head, 1, lds, dout + b * t * c + h * d, c, 1, 0.0f, dbase + 2 * c,
               ldq);
         sgemm(t, d, t, scale, ds_all, 1, lds, base, ldq, 1, 0.0f, dbase + c, ldq);
       }

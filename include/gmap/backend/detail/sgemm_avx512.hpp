@@ -216,9 +216,15 @@ inline void gelu_tile(const float* c, index ldc, float* g, index ldg, index mr, 
 /// C[0:mr, 0:nr] = alpha·(Ã·B̃) + beta·C (+ the epilogue's bias row and residual; its GELU
 /// output from the result) for a kMR × kc panel Ã and a packed kc × kNR panel B̃; beta = 0 never
 /// reads C (NaN is ignored).
-/// Ã is packed (kPackedA: element (i, p) at pa[p·kMR + i]) or read in place from a row-major
-/// block with all kMR rows present ((i, p) at pa[i·lda + p]).
-template <bool kPackedA>
+/// Where the micro-kernel reads its kMR × kc panel Ã.
+enum class PanelA {
+  packed,     ///< packed by pack_a: (i, p) at pa[p·kMR + i]
+  row_major,  ///< in place, all kMR rows present: (i, p) at pa[i·lda + p]
+  col_major,  ///< in place, all kMR rows present: (i, p) at pa[p·lda + i]
+};
+
+/// Ã is read as `kPanel` says.
+template <PanelA kPanel>
 inline void micro_kernel(index kc, const float* __restrict pa, index lda,
                          const float* __restrict pb, float* c, index ldc, float alpha, float beta,
                          index mr, index nr, const Epilogue& ep) {
@@ -236,14 +242,19 @@ inline void micro_kernel(index kc, const float* __restrict pa, index lda,
   }
   for (index p = 0; p < kc; ++p) {
     const __m512 b0 = _mm512_load_ps(pb), b1 = _mm512_load_ps(pb + 16);
-    if constexpr (kPackedA) _mm_prefetch(reinterpret_cast<const char*>(pa + 8 * kMR), _MM_HINT_T0);
+    if constexpr (kPanel == PanelA::packed)
+      _mm_prefetch(reinterpret_cast<const char*>(pa + 8 * kMR), _MM_HINT_T0);
+    if constexpr (kPanel == PanelA::col_major) {  // a new row of the source per p
+      _mm_prefetch(reinterpret_cast<const char*>(pa + 8 * lda), _MM_HINT_T0);
+      _mm_prefetch(reinterpret_cast<const char*>(pa + 8 * lda + kMR - 1), _MM_HINT_T0);
+    }
 #pragma GCC unroll 12
     for (int i = 0; i < kMR; ++i) {
-      const __m512 a = _mm512_set1_ps(kPackedA ? pa[i] : pa[i * lda]);
+      const __m512 a = _mm512_set1_ps(kPanel == PanelA::row_major ? pa[i * lda] : pa[i]);
       c0[i] = _mm512_fmadd_ps(a, b0, c0[i]);
       c1[i] = _mm512_fmadd_ps(a, b1, c1[i]);
     }
-    pa += kPackedA ? kMR : 1;
+    pa += kPanel == PanelA::packed ? kMR : kPanel == PanelA::row_major ? 1 : lda;
     pb += kNR;
   }
   const __m512 va = _mm512_set1_ps(alpha), vb = _mm512_set1_ps(beta);
@@ -298,13 +309,14 @@ inline void micro_kernel(index kc, const float* __restrict pa, index lda,
 
 /// C = alpha·op(A)·B̃ + beta·C (+ epilogue) for one packed kc × n block B̃ (layout of pack_b),
 /// the rows of op(A) given by (a, rs, cs), k-offset already applied. A is packed into
-/// thread_buffer(0), except that a row-major A feeding few B panels (n ≤ 2·kNR, e.g. P·V with
-/// D = 64) is read in place: there the packing would cost as much as a third of the products.
+/// thread_buffer(0), except that an A with a unit stride feeding few B panels (n ≤ 2·kNR) is
+/// read in place: P·V (row-major A) and Pᵀ·dO, dSᵀ·Q (column-major A) with D = 64 in the
+/// attention, where the packing would cost as much as a third of the products.
 inline void macro_block(index m, index n, index kc, float alpha, const float* a, index ars,
                         index acs, const float* pb, float beta, float* c, index ldc,
                         const Epilogue& ep) {
   float* pa = thread_buffer(0).ensure(std::size_t(kMC) * kKC);
-  if (acs == 1 && n <= 2 * kNR) {
+  if ((acs == 1 || ars == 1) && n <= 2 * kNR) {
     for (index ir = 0; ir < m; ir += kMR) {
       const index mr = std::min<index>(kMR, m - ir);
       if (mr < kMR) pack_a(mr, kc, a + ir * ars, ars, acs, pa);
@@ -313,10 +325,13 @@ inline void macro_block(index m, index n, index kc, float alpha, const float* a,
         const index nr = std::min<index>(kNR, n - jr);
         float* cij = c + ir * ldc + jr;
         const Epilogue eij = ep.at(ir, jr);
-        if (mr == kMR)
-          micro_kernel<false>(kc, a + ir * ars, ars, pbj, cij, ldc, alpha, beta, mr, nr, eij);
+        if (mr < kMR)
+          micro_kernel<PanelA::packed>(kc, pa, 0, pbj, cij, ldc, alpha, beta, mr, nr, eij);
+        else if (acs == 1)
+          micro_kernel<PanelA::row_major>(kc, a + ir * ars, ars, pbj, cij, ldc, alpha, beta, mr, nr,
+                                          eij);
         else
-          micro_kernel<true>(kc, pa, 0, pbj, cij, ldc, alpha, beta, mr, nr, eij);
+          micro_kernel<PanelA::col_major>(kc, a + ir, acs, pbj, cij, ldc, alpha, beta, mr, nr, eij);
       }
     }
     return;
@@ -328,8 +343,9 @@ inline void macro_block(index m, index n, index kc, float alpha, const float* a,
       const float* pbj = pb + (jr / kNR) * kc * kNR;
       const index nr = std::min<index>(kNR, n - jr);
       for (index ir = 0; ir < mc; ir += kMR)
-        micro_kernel<true>(kc, pa + (ir / kMR) * kc * kMR, 0, pbj, c + (ic + ir) * ldc + jr, ldc,
-                           alpha, beta, std::min<index>(kMR, mc - ir), nr, ep.at(ic + ir, jr));
+        micro_kernel<PanelA::packed>(kc, pa + (ir / kMR) * kc * kMR, 0, pbj,
+                                     c + (ic + ir) * ldc + jr, ldc, alpha, beta,
+                                     std::min<index>(kMR, mc - ir), nr, ep.at(ic + ir, jr));
     }
   }
 }

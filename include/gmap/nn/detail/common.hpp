@@ -39,30 +39,36 @@ inline constexpr bool fused_epilogue =
   Backend::linear_epilogue(m, m, &m, &m, y, &y);
 };
 
-/// acc(0, j) += Σᵢ a(i, j)·b(i, j) (or Σᵢ a(i, j) when b is null) for N × C matrices: the
-/// parameter gradients of a bias or a LayerNorm. Split by columns over the backend's threads,
-/// so no thread needs a partial sum of its own, and summed row by row along contiguous memory.
+/// acc(0, j) += Σᵢ a(i, j)·b(i, j) (or Σᵢ a(i, j) when b is null) for N × C matrices, and
+/// acc_a(0, j) += Σᵢ a(i, j) from the same pass when acc_a is not null: the parameter gradients
+/// of a bias or a LayerNorm. Split by columns over the backend's threads, so no thread needs a
+/// partial sum of its own, and summed row by row along contiguous memory.
 template <class Backend, class Scalar>
-void add_column_sums(const RowMatrix<Scalar>& a, const RowMatrix<Scalar>* b,
-                     RowMatrix<Scalar>& acc) {
+void add_column_sums(const RowMatrix<Scalar>& a, const RowMatrix<Scalar>* b, RowMatrix<Scalar>& acc,
+                     RowMatrix<Scalar>* acc_a = nullptr) {
   constexpr Eigen::Index kCols = 64;
   const Eigen::Index n = a.rows(), c = a.cols();
   Backend::parallel_for((c + kCols - 1) / kCols, [&](std::ptrdiff_t q0, std::ptrdiff_t q1,
                                                      unsigned) {
     for (Eigen::Index c0 = q0 * kCols; c0 < std::min<Eigen::Index>(c, q1 * kCols); c0 += kCols) {
       const Eigen::Index w = std::min<Eigen::Index>(kCols, c - c0);
-      Scalar s[kCols];
+      Scalar s[kCols], sa[kCols];
       std::fill_n(s, kCols, Scalar(0));  // Scalar(0), not {}: autodiff scalars
+      std::fill_n(sa, kCols, Scalar(0));
       for (Eigen::Index i = 0; i < n; ++i) {
         const Scalar* ai = a.data() + i * c + c0;
         if (b) {
           const Scalar* bi = b->data() + i * c + c0;
           for (Eigen::Index j = 0; j < w; ++j) s[j] += ai[j] * bi[j];
+          if (acc_a)
+            for (Eigen::Index j = 0; j < w; ++j) sa[j] += ai[j];
         } else {
           for (Eigen::Index j = 0; j < w; ++j) s[j] += ai[j];
         }
       }
       for (Eigen::Index j = 0; j < w; ++j) acc(0, c0 + j) += s[j];
+      if (acc_a && b)
+        for (Eigen::Index j = 0; j < w; ++j) (*acc_a)(0, c0 + j) += sa[j];
     }
   });
 }
