@@ -157,11 +157,15 @@ void BM_Block_Torch(benchmark::State& s) {
   for (auto _ : s) benchmark::DoNotOptimize(block.forward(x).data_ptr());
   set_flops(s, block_flops(512, 384));
 }
+// Argument 0: the inference cache (the backward recomputes the attention probabilities);
+// 1: training mode, Cache::keep_for_backward (the forward keeps them, 6 MiB).
 void BM_BlockForwardBackward_Gmap(benchmark::State& s) {
   gmap::nn::TransformerBlock<float> block(384, 6, 4.0);
   randomize(block, 3);
   const M x = random(512, 384, 4), dy = random(512, 384, 5);
   decltype(block)::Cache cache;
+  cache.keep_for_backward(s.range(0) != 0);
+  s.SetLabel(s.range(0) ? "keep P" : "recompute P");
   for (auto _ : s) {
     block.forward(x, cache);
     benchmark::DoNotOptimize(block.backward(dy, cache).data());
@@ -233,7 +237,7 @@ BENCHMARK(BM_Attention_Torch)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Block_Gmap)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Block_Torch)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_BlockForwardBackward_Gmap)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_BlockForwardBackward_Gmap)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_BlockForwardBackward_Torch)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_MiniPointNet_Gmap)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_MiniPointNet_Torch)->Unit(benchmark::kMillisecond);

@@ -276,8 +276,8 @@ Eigen::Index knn_max_block(const Workspace& ws, Eigen::Index nq) {
 template <class Scalar, class Workspace, class Q, class Emit>
 void knn_grid_batched(const Workspace& ws, const Q& queries, Eigen::Index begin, Eigen::Index end,
                       Scalar* bx, Scalar* by, Scalar* bz, Eigen::Index* bid, Scalar* dist,
-                      Scalar* buf, typename KnnSelect<Scalar>::Key* keys, KnnSelect<Scalar>& sel,
-                      Emit&& emit) {
+                      Scalar* buf, [[maybe_unused]] typename KnnSelect<Scalar>::Key* keys,
+                      KnnSelect<Scalar>& sel, Emit&& emit) {
   for (Eigen::Index p = begin; p < end;) {
     const Eigen::Index cell = ws.qcell[ws.qorder[p]];
     Eigen::Index c0[3], c1[3];
