@@ -189,7 +189,9 @@ void BM_MiniPointNet_Gmap(benchmark::State& s) {
   gmap::nn::MiniPointNet<float> net(384);
   randomize(net, 6);
   const M x = random(g * k, 3, 7);
-  decltype(net)::Cache cache;
+  // One cache for the whole run, as an application keeps it: a fresh one per repetition spends
+  // most of its first call faulting in ~280 MB of activations (~12 µs per 4 KiB page here).
+  static decltype(net)::Cache cache;
   for (auto _ : s) benchmark::DoNotOptimize(net.forward(x, cache, g).data());
   set_flops(s, pointnet_flops(g * k));
 }
@@ -225,12 +227,17 @@ void BM_MiniPointNet_Torch(benchmark::State& s) {
 BENCHMARK(BM_Gemm_Gmap)->GMAP_GEMM_SHAPES;
 BENCHMARK(BM_Gemm_Eigen)->GMAP_GEMM_SHAPES;
 BENCHMARK(BM_Gemm_Torch)->GMAP_GEMM_SHAPES;
+// A warm-up before the timed iterations (here and for MiniPointNet): the first call of a fresh
+// cache touches its memory for the first time (~12 µs per 4 KiB page on this VM, a second per
+// call for MiniPointNet's 16384-row activations), and slow cases run few iterations.
 BENCHMARK(BM_Attention_Gmap)
+    ->MinWarmUpTime(1.0)
     ->Args({512, 384, 6})
     ->Args({256, 384, 6})
     ->Args({2048, 256, 8})
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Attention_Torch)
+    ->MinWarmUpTime(1.0)
     ->Args({512, 384, 6})
     ->Args({256, 384, 6})
     ->Args({2048, 256, 8})
@@ -239,6 +246,6 @@ BENCHMARK(BM_Block_Gmap)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Block_Torch)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_BlockForwardBackward_Gmap)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_BlockForwardBackward_Torch)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_MiniPointNet_Gmap)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_MiniPointNet_Torch)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MiniPointNet_Gmap)->MinWarmUpTime(2.0)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MiniPointNet_Torch)->MinWarmUpTime(2.0)->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();
