@@ -51,8 +51,9 @@ class MultiHeadAttention {
     Eigen::Index batch = 1;
     /// Fused path only (the other paths always store P): whether forward keeps the
     /// probabilities in `p` so that backward reads them instead of recomputing Q·Kᵀ and its
-    /// exponentials. Costs B·H·T² floats (6 MiB for one sequence of T = 512 with 6 heads) and
-    /// makes backward ~20% faster; leave it false for inference and long sequences.
+    /// exponentials. Costs B·H·T² floats (6 MiB for one sequence of T = 512 with 6 heads); the
+    /// attention core's backward is then ~23% faster, but in a whole TransformerBlock the extra
+    /// memory traffic measured about as much (benchmarks/nn/README.md). Off by default.
     bool keep_probabilities = false;
     bool p_kept = false;  ///< set by forward: whether `p` holds this forward's kept P
   };
