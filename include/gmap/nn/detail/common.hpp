@@ -39,10 +39,10 @@ inline constexpr bool fused_epilogue =
   Backend::linear_epilogue(m, m, &m, &m, y, &y);
 };
 
-/// acc(0, j) += Σᵢ a(i, j)·b(i, j) (or Σᵢ a(i, j) when b is null) for N × C matrices, and
-/// acc_a(0, j) += Σᵢ a(i, j) from the same pass when acc_a is not null: the parameter gradients
-/// of a bias or a LayerNorm. Split by columns over the backend's threads, so no thread needs a
-/// partial sum of its own, and summed row by row along contiguous memory.
+/// acc(0, j) += Σᵢ a(i, j)·b(i, j) (or Σᵢ a(i, j) when b is null) for N × C matrices, and, when
+/// both b and acc_a are given, acc_a(0, j) += Σᵢ a(i, j) from the same pass: the parameter
+/// gradients of a bias or a LayerNorm. Split by columns over the backend's threads, so no thread
+/// needs a partial sum of its own, and summed row by row along contiguous memory.
 template <class Backend, class Scalar>
 void add_column_sums(const RowMatrix<Scalar>& a, const RowMatrix<Scalar>* b, RowMatrix<Scalar>& acc,
                      RowMatrix<Scalar>* acc_a = nullptr) {
