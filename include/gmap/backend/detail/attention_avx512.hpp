@@ -166,11 +166,13 @@ inline void attention_backward(index batch, index t, index c, index heads, const
         const float* q = base + r0 * ldq;
         const float* dO = dout + (b * t + r0) * c + h * d;
         const float beta = blk == 0 ? 0.0f : 1.0f;
-        const float* p = kept_p ? p_head + r0 * lds : whole ? p_all + r0 * lds : p_all;
+        // This block's rows of P: in the kept or whole-head P at row r0, else the one block.
+        const index p_row = kept_p || whole ? r0 * lds : 0;
+        const float* p = p_head + p_row;
         float* ds = whole ? ds_all + r0 * lds : ds_all;
         if (!kept_p) {
           // forward was: P = softmax(Q·Kᵀ/√D) = exp(S − lse)
-          float* pw = p_all + (whole ? r0 * lds : 0);
+          float* pw = p_all + p_row;  // = p, writable
           sgemm_packed(rows, scale, q, ldq, 1, kt, 0.0f, pw, lds);
           for (index i = 0; i < rows; ++i) {
             float* pi = pw + i * lds;
