@@ -5,8 +5,11 @@
 // torch first: its headers must not see Eigen's macros.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cstdlib>
 #include <random>
+#include <vector>
 
 #include "gmap/nn.hpp"
 
@@ -172,6 +175,40 @@ void BM_BlockForwardBackward_Gmap(benchmark::State& s) {
   }
   set_flops(s, 3 * block_flops(512, 384));
 }
+// The ratio of the third target, forward+backward over forward, measured so that the
+// VM's drift (over 10% between runs minutes apart) cancels: every iteration times one forward
+// and then one forward+backward, both with the one cache an application would keep (the forward
+// alone in inference mode), and the counters are the medians of each over the run and their
+// ratio. Argument as for BM_BlockForwardBackward_Gmap.
+void BM_BlockBackwardRatio_Gmap(benchmark::State& s) {
+  using clock = std::chrono::steady_clock;
+  gmap::nn::TransformerBlock<float> block(384, 6, 4.0);
+  randomize(block, 3);
+  const M x = random(512, 384, 4), dy = random(512, 384, 5);
+  decltype(block)::Cache cache;
+  s.SetLabel(s.range(0) ? "keep P" : "recompute P");
+  std::vector<double> forward_ms, both_ms;
+  for (auto _ : s) {
+    cache.keep_for_backward(false);
+    const auto t0 = clock::now();
+    benchmark::DoNotOptimize(block.forward(x, cache).data());
+    const auto t1 = clock::now();
+    cache.keep_for_backward(s.range(0) != 0);
+    block.forward(x, cache);
+    benchmark::DoNotOptimize(block.backward(dy, cache).data());
+    const auto t2 = clock::now();
+    forward_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+    both_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
+  }
+  const auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  const double f = median(forward_ms), fb = median(both_ms);
+  s.counters["forward_ms"] = f;
+  s.counters["fwd_bwd_ms"] = fb;
+  s.counters["ratio"] = fb / f;
+}
 void BM_BlockForwardBackward_Torch(benchmark::State& s) {
   TorchBlock block(384, 6);
   auto x = to_torch(random(512, 384, 4)).requires_grad_(true);
@@ -246,6 +283,11 @@ BENCHMARK(BM_Block_Gmap)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Block_Torch)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_BlockForwardBackward_Gmap)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_BlockForwardBackward_Torch)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_BlockBackwardRatio_Gmap)
+    ->Arg(0)
+    ->Arg(1)
+    ->MinWarmUpTime(0.5)
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_MiniPointNet_Gmap)->MinWarmUpTime(2.0)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_MiniPointNet_Torch)->MinWarmUpTime(2.0)->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

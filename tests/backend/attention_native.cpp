@@ -153,8 +153,8 @@ static void check_against_naive_double(std::ptrdiff_t t, bool keep) {
   EXPECT_LE(err_p, gmap::tol<float>::eps_34());
 }
 
-// T = 130: two row blocks, the second ragged; T = 1100: past the whole-head limit, so dK and dV
-// accumulate block by block.
+// T = 130: two row blocks, the second ragged (dK and dV accumulate over the blocks); T = 1100:
+// the half-height row blocks of long sequences, twenty-three of them, the last ragged.
 TEST(AttentionAvx512, ForwardAndBackwardMatchNaiveDouble) {
   if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
   check_against_naive_double(130, false);

@@ -136,11 +136,12 @@ inline void attention_row_dots(index rows, index d, const float* dO, const float
 /// writes dqkv ((B·T) × 3C, every element) from qkv and the forward's lse. Per (sequence, head),
 /// per row block: P = exp(S − lse) (or read from kept_p, the forward's keep_p, skipping the
 /// Q·Kᵀ product and the exponentials), dP = dO·Vᵀ, dS = P ⊙ (dP − rowsum(dO ⊙ O)),
-/// dQ = dS·K/√D, dK += dSᵀ·Q/√D, dV += Pᵀ·dO. Parallel over (sequence, head), since dK and dV
-/// accumulate over the row blocks. For T ≤ 1024 the blocks of dS (and of a recomputed P) are
-/// kept for the whole head (T² floats each per thread) so that dK and dV are two depth-T
-/// products instead of T/rb depth-rb ones (17% faster at T = 512); longer sequences accumulate
-/// block by block.
+/// dV += Pᵀ·dO, dQ = dS·K/√D, dK += dSᵀ·Q/√D. Parallel over (sequence, head), since dK and dV
+/// accumulate over the row blocks. Only one block of P and of dS exists at a time (rb × T floats
+/// each per thread, L2-resident); dV is taken after dS, when the rows of P have just been read
+/// and so are in L2 also where they come from kept_p. (Keeping dS and P for the whole head and
+/// taking dK and dV as two depth-T products measured 1–2% slower in the whole TransformerBlock,
+/// which then holds 2 MiB per thread outside L2.)
 inline void attention_backward(index batch, index t, index c, index heads, const float* qkv,
                                const float* o, const float* dout, const float* lse,
                                const float* kept_p, float* dqkv) {
@@ -149,15 +150,12 @@ inline void attention_backward(index batch, index t, index c, index heads, const
   const float scale = 1.0f / std::sqrt(float(d));
   gmap::parallel_for(batch * heads, [&](std::ptrdiff_t i0, std::ptrdiff_t i1, unsigned) {
     thread_local PackedB kt, vt, kn;
-    const bool whole = t <= 1024;
-    const index kept = whole ? t : rb;  // rows of P and dS kept
-    float* ds_all = thread_buffer(2).ensure(std::size_t(kept_p ? 1 : 2) * kept * lds);
-    float* p_all = kept_p ? nullptr : ds_all + kept * lds;
+    float* ds = thread_buffer(2).ensure(std::size_t(kept_p ? 1 : 2) * rb * lds);
+    float* p_block = kept_p ? nullptr : ds + rb * lds;  // the recomputed block of P
     for (index bh = i0; bh < i1; ++bh) {
       const index b = bh / heads, h = bh % heads;
       const float* base = qkv + b * t * ldq + h * d;
       float* dbase = dqkv + b * t * ldq + h * d;
-      const float* p_head = kept_p ? kept_p + bh * t * lds : p_all;
       if (!kept_p) kt.pack(d, t, base + c, 1, ldq);  // Kᵀ
       vt.pack(d, t, base + 2 * c, 1, ldq);           // Vᵀ
       kn.pack(t, d, base + c, ldq, 1);               // K
@@ -165,17 +163,13 @@ inline void attention_backward(index batch, index t, index c, index heads, const
         const index r0 = blk * rb, rows = std::min(rb, t - r0);
         const float* q = base + r0 * ldq;
         const float* dO = dout + (b * t + r0) * c + h * d;
-        const float beta = blk == 0 ? 0.0f : 1.0f;
-        // This block's rows of P: in the kept or whole-head P at row r0, else the one block.
-        const index p_row = kept_p || whole ? r0 * lds : 0;
-        const float* p = p_head + p_row;
-        float* ds = whole ? ds_all + r0 * lds : ds_all;
+        const float beta = blk == 0 ? 0.0f : 1.0f;  // dK and dV: the first block writes
+        const float* p = kept_p ? kept_p + (bh * t + r0) * lds : p_block;
         if (!kept_p) {
           // forward was: P = softmax(Q·Kᵀ/√D) = exp(S − lse)
-          float* pw = p_all + p_row;  // = p, writable
-          sgemm_packed(rows, scale, q, ldq, 1, kt, 0.0f, pw, lds);
+          sgemm_packed(rows, scale, q, ldq, 1, kt, 0.0f, p_block, lds);
           for (index i = 0; i < rows; ++i) {
-            float* pi = pw + i * lds;
+            float* pi = p_block + i * lds;
             const __m512 l = _mm512_set1_ps(lse[bh * t + r0 + i]);
             for (index j = 0; j < t; j += 16) {
               const __mmask16 k = mask_first(t - j);
@@ -185,7 +179,6 @@ inline void attention_backward(index batch, index t, index c, index heads, const
           }
         }
         // forward was: O = P·V
-        if (!whole) sgemm(t, d, rows, 1.0f, p, 1, lds, dO, c, 1, beta, dbase + 2 * c, ldq);  // dV
         sgemm_packed(rows, 1.0f, dO, c, 1, vt, 0.0f, ds, lds);  // dP = dO·Vᵀ
         float dots[kAttentionRows];
         attention_row_dots(rows, d, dO, o + (b * t + r0) * c + h * d, c, dots);
@@ -200,15 +193,10 @@ inline void attention_backward(index batch, index t, index c, index heads, const
                 di + j, k, _mm512_mul_ps(_mm512_maskz_loadu_ps(k, pi + j), _mm512_sub_ps(dp, dot)));
           }
         }
+        sgemm(t, d, rows, 1.0f, p, 1, lds, dO, c, 1, beta, dbase + 2 * c, ldq);  // dV += Pᵀ·dO
         // forward was: S = Q·Kᵀ/√D
         sgemm_packed(rows, scale, ds, lds, 1, kn, 0.0f, dbase + r0 * ldq, ldq);  // dQ = dS·K/√D
-        if (!whole) sgemm(t, d, rows, scale, ds, 1, lds, q, ldq, 1, beta, dbase + c, ldq);  // dK
-      }
-      if (whole) {
-        // dV = Pᵀ·dO, dK = dSᵀ·Q/√D over the whole head
-        sgemm(t, d, t, 1.0f, p_head, 1, lds, dout + b * t * c + h * d, c, 1, 0.0f, dbase + 2 * c,
-              ldq);
-        sgemm(t, d, t, scale, ds_all, 1, lds, base, ldq, 1, 0.0f, dbase + c, ldq);
+        sgemm(t, d, rows, scale, ds, 1, lds, q, ldq, 1, beta, dbase + c, ldq);  // dK += dSᵀ·Q/√D
       }
     }
   });
