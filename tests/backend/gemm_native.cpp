@@ -229,6 +229,47 @@ TEST(SgemmAvx512, EpilogueBiasResidualGeluMatchOracle) {
   expect_epilogue(C, G, oracle(A0, false, W0, true, 1.0f, 0.0f, C), bias, R, "k=0");
 }
 
+// Epilogue::shift: C = exp(A·Bᵀ − s_i), and with factor F: C = F ⊙ (A·Bᵀ − s_i) (the attention
+// backward's P and dS), over ragged tiles and a depth of two passes (k > kKC: the map must be
+// taken once, on the final sum).
+TEST(SgemmAvx512, EpilogueRowShiftExpAndFactorMatchOracle) {
+  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  std::mt19937 rng(23);
+  const double eps = gmap::tol<float>::eps();
+  for (auto [m, n, k] : {std::tuple<Idx, Idx, Idx>{12, 32, 64},
+                         {13, 33, 70},
+                         {50, 77, 600},
+                         {1, 1, 1},
+                         {7, 100, 5}}) {
+    Mf A(m, k), W(n, k), shift(m, 1), F(m, n + 2), E(m, n), D(m, n);
+    fill(A, rng);
+    fill(W, rng);
+    fill(shift, rng);
+    fill(F, rng);
+    A *= 1.0f / std::sqrt(float(k));  // keep exp's argument O(1)
+    E.setConstant(std::numeric_limits<float>::quiet_NaN());
+    D.setConstant(std::numeric_limits<float>::quiet_NaN());
+    const Oracle o = oracle(A, false, W, true, 1.0f, 0.0f, E);
+    sg::sgemm(m, n, k, 1.0f, A.data(), k, 1, W.data(), 1, k, 0.0f, E.data(), n,
+              sg::Epilogue{.shift = shift.data()});
+    sg::sgemm(m, n, k, 1.0f, A.data(), k, 1, W.data(), 1, k, 0.0f, D.data(), n,
+              sg::Epilogue{.shift = shift.data(), .factor = F.data(), .ldf = F.cols()});
+    const std::string what =
+        "m=" + std::to_string(m) + " n=" + std::to_string(n) + " k=" + std::to_string(k);
+    for (Idx i = 0; i < m; ++i)
+      for (Idx j = 0; j < n; ++j) {
+        const double v = o.value(i, j) - double(shift(i, 0));
+        const double bv = o.bound(i, j) + 2 * eps * (std::abs(v) + 1);
+        // exp: its relative error is the argument's absolute error plus a few ulp.
+        ASSERT_LE(std::abs(double(E(i, j)) - std::exp(v)), std::exp(v) * (bv + 4 * eps))
+            << what << " exp at (" << i << "," << j << ")";
+        const double f = double(F(i, j));
+        ASSERT_LE(std::abs(double(D(i, j)) - f * v), std::abs(f) * bv + eps * std::abs(f * v))
+            << what << " factor at (" << i << "," << j << ")";
+      }
+  }
+}
+
 TEST(CpuLinearEpilogue, ThreadedSplitsMatchOracle) {
   if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
   std::mt19937 rng(22);

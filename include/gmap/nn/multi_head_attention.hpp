@@ -52,8 +52,9 @@ class MultiHeadAttention {
     /// Fused path only (the other paths always store P): whether forward keeps the
     /// probabilities in `p` so that backward reads them instead of recomputing Q·Kᵀ and its
     /// exponentials. Costs B·H·T² floats (6 MiB for one sequence of T = 512 with 6 heads); the
-    /// attention core's backward is then ~23% faster, but in a whole TransformerBlock the extra
-    /// memory traffic measured about as much (benchmarks/nn/README.md). Off by default.
+    /// attention core's backward is then ~20% faster, and a whole TransformerBlock's
+    /// forward+backward 2–3% faster on 2 threads (benchmarks/nn/README.md). Off by default, so
+    /// that inference never holds the 6 MiB.
     bool keep_probabilities = false;
     bool p_kept = false;  ///< set by forward: whether `p` holds this forward's kept P
   };

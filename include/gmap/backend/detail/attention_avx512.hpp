@@ -135,7 +135,8 @@ inline void attention_row_dots(index rows, index d, const float* dO, const float
 /// Backward core: given dO = ∂L/∂[O_1 … O_H] ((B·T) × C) and the forward's output o ((B·T) × C),
 /// writes dqkv ((B·T) × 3C, every element) from qkv and the forward's lse. Per (sequence, head),
 /// per row block: P = exp(S − lse) (or read from kept_p, the forward's keep_p, skipping the
-/// Q·Kᵀ product and the exponentials), dP = dO·Vᵀ, dS = P ⊙ (dP − rowsum(dO ⊙ O)),
+/// Q·Kᵀ product and the exponentials), dP = dO·Vᵀ, dS = P ⊙ (dP − rowsum(dO ⊙ O)) (for a
+/// recomputed P the exp and dS are taken by the products' stores, Epilogue::shift),
 /// dV += Pᵀ·dO, dQ = dS·K/√D, dK += dSᵀ·Q/√D. Parallel over (sequence, head), since dK and dV
 /// accumulate over the row blocks. Only one block of P and of dS exists at a time (rb × T floats
 /// each per thread, L2-resident); dV is taken after dS, when the rows of P have just been read
@@ -166,31 +167,31 @@ inline void attention_backward(index batch, index t, index c, index heads, const
         const float beta = blk == 0 ? 0.0f : 1.0f;  // dK and dV: the first block writes
         const float* p = kept_p ? kept_p + (bh * t + r0) * lds : p_block;
         if (!kept_p) {
-          // forward was: P = softmax(Q·Kᵀ/√D) = exp(S − lse)
-          sgemm_packed(rows, scale, q, ldq, 1, kt, 0.0f, p_block, lds);
-          for (index i = 0; i < rows; ++i) {
-            float* pi = p_block + i * lds;
-            const __m512 l = _mm512_set1_ps(lse[bh * t + r0 + i]);
-            for (index j = 0; j < t; j += 16) {
-              const __mmask16 k = mask_first(t - j);
-              _mm512_mask_storeu_ps(pi + j, k,
-                                    exp_ps(_mm512_sub_ps(_mm512_maskz_loadu_ps(k, pi + j), l)));
-            }
-          }
+          // forward was: P = softmax(Q·Kᵀ/√D) = exp(S − lse), the exp taken in the store
+          sgemm_packed(rows, scale, q, ldq, 1, kt, 0.0f, p_block, lds,
+                       Epilogue{.shift = lse + bh * t + r0});
         }
-        // forward was: O = P·V
-        sgemm_packed(rows, 1.0f, dO, c, 1, vt, 0.0f, ds, lds);  // dP = dO·Vᵀ
+        // forward was: O = P·V. dP = dO·Vᵀ, then dS = P ⊙ (dP − D): by the product's store where
+        // P is the block just recomputed (in L2); a kept P is read from memory, and streams
+        // faster through its own pass, row by row, than tile by tile in the store.
         float dots[kAttentionRows];
         attention_row_dots(rows, d, dO, o + (b * t + r0) * c + h * d, c, dots);
-        for (index i = 0; i < rows; ++i) {
-          const float* pi = p + i * lds;
-          float* di = ds + i * lds;
-          const __m512 dot = _mm512_set1_ps(dots[i]);
-          for (index j = 0; j < t; j += 16) {
-            const __mmask16 k = mask_first(t - j);
-            const __m512 dp = _mm512_maskz_loadu_ps(k, di + j);
-            _mm512_mask_storeu_ps(
-                di + j, k, _mm512_mul_ps(_mm512_maskz_loadu_ps(k, pi + j), _mm512_sub_ps(dp, dot)));
+        if (!kept_p) {
+          sgemm_packed(rows, 1.0f, dO, c, 1, vt, 0.0f, ds, lds,
+                       Epilogue{.shift = dots, .factor = p, .ldf = lds});
+        } else {
+          sgemm_packed(rows, 1.0f, dO, c, 1, vt, 0.0f, ds, lds);
+          for (index i = 0; i < rows; ++i) {
+            const float* pi = p + i * lds;
+            float* di = ds + i * lds;
+            const __m512 dot = _mm512_set1_ps(dots[i]);
+            for (index j = 0; j < t; j += 16) {
+              const __mmask16 k = mask_first(t - j);
+              const __m512 dp = _mm512_maskz_loadu_ps(k, di + j);
+              _mm512_mask_storeu_ps(
+                  di + j, k,
+                  _mm512_mul_ps(_mm512_maskz_loadu_ps(k, pi + j), _mm512_sub_ps(dp, dot)));
+            }
           }
         }
         sgemm(t, d, rows, 1.0f, p, 1, lds, dO, c, 1, beta, dbase + 2 * c, ldq);  // dV += Pᵀ·dO

@@ -191,16 +191,29 @@ struct Epilogue {
   index ldr = 0;
   float* gelu = nullptr;  ///< m × n (row stride ldg) receives GELU(C); C keeps the pre-activation
   index ldg = 0;
+  /// m floats: the last step maps C(i, j) to exp(C(i, j) − shift[i]), or, with `factor`, to
+  /// factor(i, j)·(C(i, j) − shift[i]) (the attention backward's P = exp(S − lse) and
+  /// dS = P ⊙ (dP − D), taken on the tile while it is in L1).
+  const float* shift = nullptr;
+  const float* factor = nullptr;  ///< m × n (row stride ldf), see shift
+  index ldf = 0;
 
   /// The epilogue of the sub-block of C that starts at (i, j).
   Epilogue at(index i, index j) const {
-    return {bias ? bias + j : nullptr, residual ? residual + i * ldr + j : nullptr, ldr,
-            gelu ? gelu + i * ldg + j : nullptr, ldg};
+    return {bias ? bias + j : nullptr,
+            residual ? residual + i * ldr + j : nullptr,
+            ldr,
+            gelu ? gelu + i * ldg + j : nullptr,
+            ldg,
+            shift ? shift + i : nullptr,
+            factor ? factor + i * ldf + j : nullptr,
+            ldf};
   }
   /// Of a product split over depth: bias and residual are added by the first pass (they then
-  /// accumulate like beta·C), GELU is taken by the last one (of the final C).
+  /// accumulate like beta·C), GELU and the row map are taken by the last one (of the final C).
   Epilogue pass(bool first, bool last) const {
-    return {first ? bias : nullptr, first ? residual : nullptr, ldr, last ? gelu : nullptr, ldg};
+    return {first ? bias : nullptr, first ? residual : nullptr, ldr, last ? gelu : nullptr, ldg,
+            last ? shift : nullptr, last ? factor : nullptr,    ldf};
   }
 };
 
@@ -211,6 +224,21 @@ inline void gelu_tile(const float* c, index ldc, float* g, index ldg, index mr, 
       const __mmask16 k = mask_first(nr - j);
       _mm512_mask_storeu_ps(g + i * ldg + j, k, gelu_ps(_mm512_maskz_loadu_ps(k, c + i * ldc + j)));
     }
+}
+
+/// The row map of Epilogue::shift on a tile C[0:mr, 0:nr] just stored (so read from L1).
+inline void row_map_tile(float* c, index ldc, index mr, index nr, const Epilogue& ep) {
+  for (index i = 0; i < mr; ++i) {
+    const __m512 sh = _mm512_set1_ps(ep.shift[i]);
+    for (index j = 0; j < nr; j += 16) {
+      const __mmask16 k = mask_first(nr - j);
+      const __m512 v = _mm512_sub_ps(_mm512_maskz_loadu_ps(k, c + i * ldc + j), sh);
+      _mm512_mask_storeu_ps(
+          c + i * ldc + j, k,
+          ep.factor ? _mm512_mul_ps(v, _mm512_maskz_loadu_ps(k, ep.factor + i * ep.ldf + j))
+                    : exp_ps(v));
+    }
+  }
 }
 
 /// C[0:mr, 0:nr] = alpha·(Ã·B̃) + beta·C (+ the epilogue's bias row and residual; its GELU
@@ -285,6 +313,7 @@ inline void micro_kernel(index kc, const float* __restrict pa, index lda,
       _mm512_storeu_ps(ci + 16, r1);
     }
     if (ep.gelu) gelu_tile(c, ldc, ep.gelu, ep.ldg, mr, nr);
+    if (ep.shift) row_map_tile(c, ldc, mr, nr, ep);
     return;
   }
 #pragma GCC unroll 12
@@ -305,6 +334,7 @@ inline void micro_kernel(index kc, const float* __restrict pa, index lda,
     }
   }
   if (ep.gelu) gelu_tile(c, ldc, ep.gelu, ep.ldg, mr, nr);
+  if (ep.shift) row_map_tile(c, ldc, mr, nr, ep);
 }
 
 /// C = alpha·op(A)·B̃ + beta·C (+ epilogue) for one packed kc × n block B̃ (layout of pack_b),
@@ -362,6 +392,10 @@ inline void scale_c(index m, index n, float beta, float* c, index ldc, const Epi
     for (index j = 0; j < n; j += kNR)
       gelu_tile(c + i * ldc + j, ldc, ep.gelu + i * ep.ldg + j, ep.ldg, std::min<index>(kMR, m - i),
                 std::min<index>(kNR, n - j));
+  for (index i = 0; i < m && ep.shift; i += kMR)
+    for (index j = 0; j < n; j += kNR)
+      row_map_tile(c + i * ldc + j, ldc, std::min<index>(kMR, m - i), std::min<index>(kNR, n - j),
+                   ep.at(i, j));
 }
 
 /// Single-threaded C = alpha·op(A)·op(B) + beta·C (+ the epilogue: bias row, residual, GELU
@@ -400,13 +434,12 @@ inline void pack_b_columns(index k, index n_pad, index j0, index j1, const float
   }
 }
 
-/// Single-threaded C = alpha·op(A)·B + beta·C (+ bias row) with op(B) (k × n) already packed by
+/// Single-threaded C = alpha·op(A)·B + beta·C (+ epilogue) with op(B) (k × n) already packed by
 /// pack_b_columns into pb (row stride of the layout: n_pad).
 inline void sgemm_prepacked(index m, index n, index k, float alpha, const float* a, index ars,
                             index acs, const float* pb, index n_pad, float beta, float* c,
-                            index ldc, const float* bias = nullptr) {
+                            index ldc, const Epilogue& ep = {}) {
   if (m <= 0 || n <= 0) return;
-  const Epilogue ep{bias};
   if (k <= 0 || alpha == 0.0f) return scale_c(m, n, beta, c, ldc, ep);
   for (index pc = 0; pc < k; pc += kKC)
     macro_block(m, n, std::min<index>(kKC, k - pc), alpha, a + pc * acs, ars, acs, pb + pc * n_pad,
@@ -426,10 +459,12 @@ struct PackedB {
   }
 };
 
-/// Single-threaded C = alpha·op(A)·B + beta·C with B packed by PackedB::pack (m × B.n result).
+/// Single-threaded C = alpha·op(A)·B + beta·C (+ epilogue) with B packed by PackedB::pack
+/// (m × B.n result).
 inline void sgemm_packed(index m, float alpha, const float* a, index ars, index acs,
-                         const PackedB& b, float beta, float* c, index ldc) {
-  sgemm_prepacked(m, b.n, b.k, alpha, a, ars, acs, b.buffer.data(), b.n_pad, beta, c, ldc);
+                         const PackedB& b, float beta, float* c, index ldc,
+                         const Epilogue& ep = {}) {
+  sgemm_prepacked(m, b.n, b.k, alpha, a, ars, acs, b.buffer.data(), b.n_pad, beta, c, ldc, ep);
 }
 
 }  // namespace gmap::detail::avx512
