@@ -270,6 +270,75 @@ TEST(SgemmAvx512, EpilogueRowShiftExpAndFactorMatchOracle) {
   }
 }
 
+// Epilogue::a_sums (the bias gradient taken while A is packed): dW += dyᵀ·x and db += Σ_rows dy
+// against double, for a transposed A (the weight-gradient case: the blocked copy, ragged panels
+// and mc blocks, two depth passes), a row-major A (the transposing pack), general strides, the
+// in-place path (n ≤ 64), alpha = 0, and backend::Cpu::linear_weight_grad split both ways.
+TEST(SgemmAvx512, RowSumsOfAMatchDoubleOnEveryPath) {
+  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  std::mt19937 rng(24);
+  const auto check = [](const Mf& A, Idx rs, Idx cs, Idx m, Idx k, const Mf& sums, const Mf& start,
+                        const std::string& what) {
+    for (Idx i = 0; i < m; ++i) {
+      double e = double(start(0, i)), mag = std::abs(e);
+      for (Idx p = 0; p < k; ++p) {
+        e += double(A.data()[i * rs + p * cs]);
+        mag += std::abs(double(A.data()[i * rs + p * cs]));
+      }
+      ASSERT_LE(std::abs(double(sums(0, i)) - e), double(k + 2) * gmap::tol<float>::eps() * mag)
+          << what << " row " << i;
+    }
+  };
+  for (auto [m, n, k] : {std::tuple<Idx, Idx, Idx>{384, 200, 517},
+                         {13, 40, 70},
+                         {150, 100, 33},
+                         {1, 1, 1},
+                         {7, 64, 5}}) {
+    const std::string what =
+        "m=" + std::to_string(m) + " n=" + std::to_string(n) + " k=" + std::to_string(k);
+    Mf dy(k, m), x(k, n), sums(1, m), start(1, m);  // op(A) = dyᵀ: rs = 1, cs = m
+    fill(dy, rng);
+    fill(x, rng);
+    fill(start, rng);
+    for (int layout = 0; layout < 3; ++layout) {
+      // 0: A = dyᵀ in place of a row-major dy; 1: A row-major (m × k); 2: general strides.
+      Mf storage = layout == 0 ? dy : layout == 1 ? Mf(dy.transpose()) : Mf(k, 2 * m);
+      if (layout == 2)
+        for (Idx p = 0; p < k; ++p)
+          for (Idx i = 0; i < m; ++i) storage(p, 2 * i) = dy(p, i);
+      const Idx rs = layout == 0   ? 1
+                     : layout == 1 ? k
+                                   : 2,
+                cs = layout == 0   ? m
+                     : layout == 1 ? 1
+                                   : 2 * m;
+      Mf C = Mf::Zero(m, n);
+      sums = start;
+      sg::Epilogue ep;
+      ep.a_sums = sums.data();
+      sg::sgemm(m, n, k, 1.0f, storage.data(), rs, cs, x.data(), n, 1, 0.0f, C.data(), n, ep);
+      check(storage, rs, cs, m, k, sums, start, what + " layout " + std::to_string(layout));
+      EXPECT_TRUE(close(C, oracle(dy, true, x, false, 1.0f, 0.0f, C))) << what;
+      sums = start;  // alpha = 0: C only scaled, the sums still taken
+      sg::sgemm(m, n, k, 0.0f, storage.data(), rs, cs, x.data(), n, 1, 1.0f, C.data(), n, ep);
+      check(storage, rs, cs, m, k, sums, start, what + " alpha=0 layout " + std::to_string(layout));
+    }
+  }
+  // The backend's threaded weight gradient: split by columns (in ≥ out) and by rows.
+  for (auto [o, in, n] : {std::tuple<Idx, Idx, Idx>{100, 300, 64}, {300, 100, 64}}) {
+    Mf dy(n, o), x(n, in), dW(o, in), db(1, o);
+    fill(dy, rng);
+    fill(x, rng);
+    fill(dW, rng);
+    fill(db, rng);
+    const Mf db0 = db;
+    const Oracle want = oracle(dy, true, x, false, 1.0f, 1.0f, dW);
+    gmap::backend::Cpu::linear_weight_grad(dy, x, dW, &db);
+    EXPECT_TRUE(close(dW, want)) << "o=" << o;
+    check(dy, 1, o, o, n, db, db0, "linear_weight_grad o=" + std::to_string(o));
+  }
+}
+
 TEST(CpuLinearEpilogue, ThreadedSplitsMatchOracle) {
   if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
   std::mt19937 rng(22);

@@ -158,6 +158,20 @@ struct Cpu {
     sgemm_threaded(m, n, k, 1.0f, X.data(), k, 1, W.data(), 1, k, 0.0f, Y.data(), n, ep);
   }
 
+  /// dW += dyᵀ·x and, when db is not null, db += Σ_rows dy, for row-major float matrices
+  /// (dy: N × O, x: N × I, dW: O × I, db: 1 × O): a Linear's parameter gradients. The bias sums
+  /// are taken while dyᵀ is packed for the product (Epilogue::a_sums), so dy is read once.
+  static void linear_weight_grad(const RowMatrix<float>& dy, const RowMatrix<float>& x,
+                                 RowMatrix<float>& dW, RowMatrix<float>* db) {
+    const std::ptrdiff_t o = dy.cols(), in = x.cols(), n = dy.rows();
+    GMAP_ASSERT(x.rows() == n && dW.rows() == o && dW.cols() == in &&
+                    (!db || (db->rows() == 1 && db->cols() == o)),
+                "Cpu::linear_weight_grad: shape mismatch");
+    detail::avx512::Epilogue ep;
+    ep.a_sums = db ? db->data() : nullptr;
+    sgemm_threaded(o, in, n, 1.0f, dy.data(), 1, o, x.data(), in, 1, 1.0f, dW.data(), in, ep);
+  }
+
   /// The AVX-512 GEMM split over the pool; see detail::avx512::sgemm for the arguments.
   static void sgemm_threaded(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, float alpha,
                              const float* a, std::ptrdiff_t ars, std::ptrdiff_t acs, const float* b,

@@ -105,12 +105,11 @@ class Linear {
     // forward was: y = x·Wᵀ + b
     detail::ensure_shape(cache.dx, dy.rows(), in_);
     Backend::gemm(g, false, weight_, false, Scalar(1), Scalar(0), cache.dx);
-    Backend::gemm(g, true, cache.x, false, Scalar(1), Scalar(1), dweight_);
-    if (has_bias_) {
-      if constexpr (std::is_same_v<std::remove_cvref_t<decltype(g)>, Matrix>)
-        detail::add_column_sums<Backend>(g, static_cast<const Matrix*>(nullptr), dbias_);
-      else
-        dbias_ += g.colwise().sum();
+    if constexpr (std::is_same_v<std::remove_cvref_t<decltype(g)>, Matrix>) {
+      detail::linear_weight_grad<Backend>(g, cache.x, dweight_, has_bias_ ? &dbias_ : nullptr);
+    } else {
+      Backend::gemm(g, true, cache.x, false, Scalar(1), Scalar(1), dweight_);
+      if (has_bias_) dbias_ += g.colwise().sum();
     }
     return cache.dx;
   }

@@ -117,10 +117,67 @@ inline void transpose16(__m512 r[16]) {
   }
 }
 
+/// sums[i] += Σ_p op(A)(i, p) over op(A)[0:m, 0:k] ((i, p) at a[i·rs + p·cs]).
+inline void add_row_sums(index m, index k, const float* a, index rs, index cs, float* sums) {
+  if (rs == 1) {  // rows of the source run along i
+    for (index i0 = 0; i0 < m; i0 += 16) {
+      const __mmask16 mk = mask_first(m - i0);
+      __m512 acc = _mm512_setzero_ps();
+      for (index p = 0; p < k; ++p)
+        acc = _mm512_add_ps(acc, _mm512_maskz_loadu_ps(mk, a + p * cs + i0));
+      _mm512_mask_storeu_ps(sums + i0, mk,
+                            _mm512_add_ps(_mm512_maskz_loadu_ps(mk, sums + i0), acc));
+    }
+    return;
+  }
+  for (index i = 0; i < m; ++i) {
+    float acc = 0.0f;
+    for (index p = 0; p < k; ++p) acc += a[i * rs + p * cs];
+    sums[i] += acc;
+  }
+}
+
 /// Packs op(A)[0:mc, 0:kc] (element (i, p) at a[i·rs + p·cs]) into kMR-row panels: panel q
-/// holds rows q·kMR.. as kc consecutive groups of kMR floats (zero rows past mc).
-inline void pack_a(index mc, index kc, const float* a, index rs, index cs, float* pa) {
+/// holds rows q·kMR.. as kc consecutive groups of kMR floats (zero rows past mc). With `sums`
+/// (mc floats) it also adds each row's sum over p to sums[i] (Epilogue::a_sums), from the same
+/// reads where the source runs along i.
+inline void pack_a(index mc, index kc, const float* a, index rs, index cs, float* pa,
+                   float* sums = nullptr) {
   const __mmask16 mr_mask = mask_first(kMR);
+  if (rs == 1 && cs != 1 && mc <= kMC) {
+    // Columns contiguous along i (a transposed A, e.g. dyᵀ of a weight gradient): copy kMR at a
+    // time, 16 depth rows at once for every panel, so that the 16 source rows (mc floats each)
+    // are read once from L2 and stay in L1 across the panels.
+    constexpr index kSums = (kMC + 15) / 16;
+    __m512 acc[kSums];
+    for (index v = 0; v < kSums; ++v) acc[v] = _mm512_setzero_ps();
+    const index panels = (mc + kMR - 1) / kMR;
+    for (index p0 = 0; p0 < kc; p0 += 16) {
+      const index pe = std::min<index>(kc, p0 + 16);
+      for (index p = p0; p < pe; ++p)
+        _mm_prefetch(reinterpret_cast<const char*>(a + (p + 16) * cs), _MM_HINT_T0);
+      for (index q = 0; q < panels; ++q) {
+        const __mmask16 m = mask_first(mc - q * kMR);
+        float* pq = pa + q * kMR * kc;
+        for (index p = p0; p < pe; ++p)
+          _mm512_mask_storeu_ps(pq + p * kMR, mr_mask,
+                                _mm512_maskz_loadu_ps(m, a + p * cs + q * kMR));
+      }
+      if (sums)
+        for (index p = p0; p < pe; ++p)
+          for (index v = 0; v * 16 < mc; ++v)
+            acc[v] = _mm512_add_ps(
+                acc[v], _mm512_maskz_loadu_ps(mask_first(mc - v * 16), a + p * cs + v * 16));
+    }
+    if (sums)
+      for (index v = 0; v * 16 < mc; ++v) {
+        const __mmask16 m = mask_first(mc - v * 16);
+        _mm512_mask_storeu_ps(sums + v * 16, m,
+                              _mm512_add_ps(_mm512_maskz_loadu_ps(m, sums + v * 16), acc[v]));
+      }
+    return;
+  }
+  if (sums) add_row_sums(mc, kc, a, rs, cs, sums);
   for (index i0 = 0; i0 < mc; i0 += kMR, pa += kMR * kc) {
     const index mr = std::min<index>(kMR, mc - i0);
     const float* ai = a + i0 * rs;
@@ -197,6 +254,10 @@ struct Epilogue {
   const float* shift = nullptr;
   const float* factor = nullptr;  ///< m × n (row stride ldf), see shift
   index ldf = 0;
+  /// m floats: a_sums[i] += Σ_p op(A)(i, p) over the product's depth, taken while A is packed
+  /// (a bias gradient Σ_rows dy with the weight gradient dyᵀ·x). Not a store: only the part of a
+  /// split product that holds column 0 of C adds them.
+  float* a_sums = nullptr;
 
   /// The epilogue of the sub-block of C that starts at (i, j).
   Epilogue at(index i, index j) const {
@@ -207,13 +268,22 @@ struct Epilogue {
             ldg,
             shift ? shift + i : nullptr,
             factor ? factor + i * ldf + j : nullptr,
-            ldf};
+            ldf,
+            a_sums && j == 0 ? a_sums + i : nullptr};
   }
   /// Of a product split over depth: bias and residual are added by the first pass (they then
-  /// accumulate like beta·C), GELU and the row map are taken by the last one (of the final C).
+  /// accumulate like beta·C), GELU and the row map are taken by the last one (of the final C),
+  /// and each pass adds its part of a_sums.
   Epilogue pass(bool first, bool last) const {
-    return {first ? bias : nullptr, first ? residual : nullptr, ldr, last ? gelu : nullptr, ldg,
-            last ? shift : nullptr, last ? factor : nullptr,    ldf};
+    return {first ? bias : nullptr,
+            first ? residual : nullptr,
+            ldr,
+            last ? gelu : nullptr,
+            ldg,
+            last ? shift : nullptr,
+            last ? factor : nullptr,
+            ldf,
+            a_sums};
   }
 };
 
@@ -347,6 +417,7 @@ inline void macro_block(index m, index n, index kc, float alpha, const float* a,
                         const Epilogue& ep) {
   float* pa = thread_buffer(0).ensure(std::size_t(kMC) * kKC);
   if ((acs == 1 || ars == 1) && n <= 2 * kNR) {
+    if (ep.a_sums) add_row_sums(m, kc, a, ars, acs, ep.a_sums);
     for (index ir = 0; ir < m; ir += kMR) {
       const index mr = std::min<index>(kMR, m - ir);
       if (mr < kMR) pack_a(mr, kc, a + ir * ars, ars, acs, pa);
@@ -368,7 +439,7 @@ inline void macro_block(index m, index n, index kc, float alpha, const float* a,
   }
   for (index ic = 0; ic < m; ic += kMC) {
     const index mc = std::min<index>(kMC, m - ic);
-    pack_a(mc, kc, a + ic * ars, ars, acs, pa);
+    pack_a(mc, kc, a + ic * ars, ars, acs, pa, ep.a_sums ? ep.a_sums + ic : nullptr);
     for (index jr = 0; jr < n; jr += kNR) {
       const float* pbj = pb + (jr / kNR) * kc * kNR;
       const index nr = std::min<index>(kNR, n - jr);
@@ -406,7 +477,10 @@ inline void sgemm(index m, index n, index k, float alpha, const float* a, index 
                   const float* b, index brs, index bcs, float beta, float* c, index ldc,
                   const Epilogue& ep) {
   if (m <= 0 || n <= 0) return;
-  if (k <= 0 || alpha == 0.0f) return scale_c(m, n, beta, c, ldc, ep);
+  if (k <= 0 || alpha == 0.0f) {
+    if (k > 0 && ep.a_sums) add_row_sums(m, k, a, ars, acs, ep.a_sums);
+    return scale_c(m, n, beta, c, ldc, ep);
+  }
   const index n_pad = (n + kNR - 1) / kNR * kNR;
   float* pb = thread_buffer(1).ensure(std::size_t(std::min<index>(k, kKC)) * n_pad);
   for (index pc = 0; pc < k; pc += kKC) {
@@ -440,7 +514,10 @@ inline void sgemm_prepacked(index m, index n, index k, float alpha, const float*
                             index acs, const float* pb, index n_pad, float beta, float* c,
                             index ldc, const Epilogue& ep = {}) {
   if (m <= 0 || n <= 0) return;
-  if (k <= 0 || alpha == 0.0f) return scale_c(m, n, beta, c, ldc, ep);
+  if (k <= 0 || alpha == 0.0f) {
+    if (k > 0 && ep.a_sums) add_row_sums(m, k, a, ars, acs, ep.a_sums);
+    return scale_c(m, n, beta, c, ldc, ep);
+  }
   for (index pc = 0; pc < k; pc += kKC)
     macro_block(m, n, std::min<index>(kKC, k - pc), alpha, a + pc * acs, ars, acs, pb + pc * n_pad,
                 pc == 0 ? beta : 1.0f, c, ldc, ep.pass(pc == 0, pc + kKC >= k));

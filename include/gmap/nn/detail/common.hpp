@@ -73,6 +73,20 @@ void add_column_sums(const RowMatrix<Scalar>& a, const RowMatrix<Scalar>* b, Row
   });
 }
 
+/// dW += dyᵀ·x and, when db is not null, db += Σ_rows dy (a Linear's parameter gradients):
+/// through Backend::linear_weight_grad where the backend has one for Scalar (backend::Cpu on
+/// AVX-512 takes the bias sums while it packs dyᵀ), else a GEMM and add_column_sums.
+template <class Backend, class Scalar>
+void linear_weight_grad(const RowMatrix<Scalar>& dy, const RowMatrix<Scalar>& x,
+                        RowMatrix<Scalar>& dW, RowMatrix<Scalar>* db) {
+  if constexpr (requires { Backend::linear_weight_grad(dy, x, dW, db); }) {
+    Backend::linear_weight_grad(dy, x, dW, db);
+  } else {
+    Backend::gemm(dy, true, x, false, Scalar(1), Scalar(1), dW);
+    if (db) add_column_sums<Backend>(dy, static_cast<const RowMatrix<Scalar>*>(nullptr), *db);
+  }
+}
+
 /// Readable failure for a layer instantiated with something that is not a Backend.
 #define GMAP_NN_CHECK_BACKEND(B)                                                                \
   static_assert(::gmap::Backend<B>,                                                             \
