@@ -321,11 +321,12 @@ enum class PanelA {
   col_major,  ///< in place, all kMR rows present: (i, p) at pa[p·lda + i]
 };
 
-/// Ã is read as `kPanel` says.
-template <PanelA kPanel>
+/// Ã is read as `kPanel` says; B̃ is a packed panel (row stride kNR) or, with kBInPlace, the
+/// kNR columns of a row-major op(B) read in place at row stride ldb.
+template <PanelA kPanel, bool kBInPlace = false>
 inline void micro_kernel(index kc, const float* __restrict pa, index lda,
-                         const float* __restrict pb, float* c, index ldc, float alpha, float beta,
-                         index mr, index nr, const Epilogue& ep) {
+                         const float* __restrict pb, index ldb, float* c, index ldc, float alpha,
+                         float beta, index mr, index nr, const Epilogue& ep) {
   // Every loop over the kMR rows is unrolled, so the 2·kMR accumulators stay in registers
   // (a runtime-indexed loop would make GCC keep a stack copy, zeroed and spilled per call).
   __m512 c0[kMR], c1[kMR];
@@ -339,7 +340,11 @@ inline void micro_kernel(index kc, const float* __restrict pa, index lda,
     }
   }
   for (index p = 0; p < kc; ++p) {
-    const __m512 b0 = _mm512_load_ps(pb), b1 = _mm512_load_ps(pb + 16);
+    const __m512 b0 = _mm512_loadu_ps(pb), b1 = _mm512_loadu_ps(pb + 16);
+    if constexpr (kBInPlace) {  // a new row of B per p: its two cache lines, 8 rows ahead
+      _mm_prefetch(reinterpret_cast<const char*>(pb + 8 * ldb), _MM_HINT_T0);
+      _mm_prefetch(reinterpret_cast<const char*>(pb + 8 * ldb + 16), _MM_HINT_T0);
+    }
     if constexpr (kPanel == PanelA::packed)
       _mm_prefetch(reinterpret_cast<const char*>(pa + 8 * kMR), _MM_HINT_T0);
     if constexpr (kPanel == PanelA::col_major) {  // a new row of the source per p
@@ -353,7 +358,7 @@ inline void micro_kernel(index kc, const float* __restrict pa, index lda,
       c1[i] = _mm512_fmadd_ps(a, b1, c1[i]);
     }
     pa += kPanel == PanelA::packed ? kMR : kPanel == PanelA::row_major ? 1 : lda;
-    pb += kNR;
+    pb += kBInPlace ? ldb : kNR;
   }
   const __m512 va = _mm512_set1_ps(alpha), vb = _mm512_set1_ps(beta);
   const __mmask16 m0 = mask_first(nr), m1 = mask_first(std::max<index>(0, nr - 16));
@@ -407,14 +412,13 @@ inline void micro_kernel(index kc, const float* __restrict pa, index lda,
   if (ep.shift) row_map_tile(c, ldc, mr, nr, ep);
 }
 
-/// C = alpha·op(A)·B̃ + beta·C (+ epilogue) for one packed kc × n block B̃ (layout of pack_b),
-/// the rows of op(A) given by (a, rs, cs), k-offset already applied. A is packed into
-/// thread_buffer(0), except that an A with a unit stride feeding few B panels (n ≤ 2·kNR) is
-/// read in place: P·V (row-major A) and Pᵀ·dO, dSᵀ·Q (column-major A) with D = 64 in the
-/// attention, where the packing would cost as much as a third of the products.
-inline void macro_block(index m, index n, index kc, float alpha, const float* a, index ars,
-                        index acs, const float* pb, float beta, float* c, index ldc,
-                        const Epilogue& ep) {
+/// macro_block for a packed (kBInPlace = false) or in-place B̃.
+template <bool kBInPlace>
+inline void macro_block_impl(index m, index n, index kc, float alpha, const float* a, index ars,
+                             index acs, const float* pb, index ldb, float beta, float* c, index ldc,
+                             const Epilogue& ep) {
+  // Panel q of B̃: packed at pb + q·kc·kNR, in place at pb + q·kNR.
+  const auto panel = [&](index jr) { return kBInPlace ? pb + jr : pb + (jr / kNR) * kc * kNR; };
   float* pa = thread_buffer(0).ensure(std::size_t(kMC) * kKC);
   if ((acs == 1 || ars == 1) && n <= 2 * kNR) {
     if (ep.a_sums) add_row_sums(m, kc, a, ars, acs, ep.a_sums);
@@ -422,17 +426,19 @@ inline void macro_block(index m, index n, index kc, float alpha, const float* a,
       const index mr = std::min<index>(kMR, m - ir);
       if (mr < kMR) pack_a(mr, kc, a + ir * ars, ars, acs, pa);
       for (index jr = 0; jr < n; jr += kNR) {
-        const float* pbj = pb + (jr / kNR) * kc * kNR;
+        const float* pbj = panel(jr);
         const index nr = std::min<index>(kNR, n - jr);
         float* cij = c + ir * ldc + jr;
         const Epilogue eij = ep.at(ir, jr);
         if (mr < kMR)
-          micro_kernel<PanelA::packed>(kc, pa, 0, pbj, cij, ldc, alpha, beta, mr, nr, eij);
+          micro_kernel<PanelA::packed, kBInPlace>(kc, pa, 0, pbj, ldb, cij, ldc, alpha, beta, mr,
+                                                  nr, eij);
         else if (acs == 1)
-          micro_kernel<PanelA::row_major>(kc, a + ir * ars, ars, pbj, cij, ldc, alpha, beta, mr, nr,
-                                          eij);
+          micro_kernel<PanelA::row_major, kBInPlace>(kc, a + ir * ars, ars, pbj, ldb, cij, ldc,
+                                                     alpha, beta, mr, nr, eij);
         else
-          micro_kernel<PanelA::col_major>(kc, a + ir, acs, pbj, cij, ldc, alpha, beta, mr, nr, eij);
+          micro_kernel<PanelA::col_major, kBInPlace>(kc, a + ir, acs, pbj, ldb, cij, ldc, alpha,
+                                                     beta, mr, nr, eij);
       }
     }
     return;
@@ -441,14 +447,28 @@ inline void macro_block(index m, index n, index kc, float alpha, const float* a,
     const index mc = std::min<index>(kMC, m - ic);
     pack_a(mc, kc, a + ic * ars, ars, acs, pa, ep.a_sums ? ep.a_sums + ic : nullptr);
     for (index jr = 0; jr < n; jr += kNR) {
-      const float* pbj = pb + (jr / kNR) * kc * kNR;
+      const float* pbj = panel(jr);
       const index nr = std::min<index>(kNR, n - jr);
       for (index ir = 0; ir < mc; ir += kMR)
-        micro_kernel<PanelA::packed>(kc, pa + (ir / kMR) * kc * kMR, 0, pbj,
-                                     c + (ic + ir) * ldc + jr, ldc, alpha, beta,
-                                     std::min<index>(kMR, mc - ir), nr, ep.at(ic + ir, jr));
+        micro_kernel<PanelA::packed, kBInPlace>(
+            kc, pa + (ir / kMR) * kc * kMR, 0, pbj, ldb, c + (ic + ir) * ldc + jr, ldc, alpha, beta,
+            std::min<index>(kMR, mc - ir), nr, ep.at(ic + ir, jr));
     }
   }
+}
+
+/// C = alpha·op(A)·B̃ + beta·C (+ epilogue) for one kc × n block B̃: packed by pack_b (ldb = 0),
+/// or a row-major op(B) read in place at row stride ldb (n a multiple of kNR). The rows of op(A)
+/// are given by (a, rs, cs), k-offset already applied. A is packed into thread_buffer(0),
+/// except that an A with a unit stride feeding few B panels (n ≤ 2·kNR) is read in place: P·V
+/// (row-major A) and Pᵀ·dO, dSᵀ·Q (column-major A) with D = 64 in the attention, where the
+/// packing would cost as much as a third of the products.
+inline void macro_block(index m, index n, index kc, float alpha, const float* a, index ars,
+                        index acs, const float* pb, index ldb, float beta, float* c, index ldc,
+                        const Epilogue& ep) {
+  if (ldb == 0)
+    return macro_block_impl<false>(m, n, kc, alpha, a, ars, acs, pb, 0, beta, c, ldc, ep);
+  macro_block_impl<true>(m, n, kc, alpha, a, ars, acs, pb, ldb, beta, c, ldc, ep);
 }
 
 /// C = beta·C (+ epilogue) (beta = 0 writes zeros, ignoring NaN) for an m × n row-major C.
@@ -481,12 +501,21 @@ inline void sgemm(index m, index n, index k, float alpha, const float* a, index 
     if (k > 0 && ep.a_sums) add_row_sums(m, k, a, ars, acs, ep.a_sums);
     return scale_c(m, n, beta, c, ldc, ep);
   }
+  // A row-major op(B) of whole panels is read in place (the backward's dy·W and dyᵀ·x: no
+  // packing, which two threads splitting C by rows would each do for all of B), unless its row
+  // stride is a multiple of 4 KiB (the rows of a panel would then share cache sets).
+  if (bcs == 1 && n % kNR == 0 && brs % 1024 != 0) {
+    for (index pc = 0; pc < k; pc += kKC)
+      macro_block(m, n, std::min<index>(kKC, k - pc), alpha, a + pc * acs, ars, acs, b + pc * brs,
+                  brs, pc == 0 ? beta : 1.0f, c, ldc, ep.pass(pc == 0, pc + kKC >= k));
+    return;
+  }
   const index n_pad = (n + kNR - 1) / kNR * kNR;
   float* pb = thread_buffer(1).ensure(std::size_t(std::min<index>(k, kKC)) * n_pad);
   for (index pc = 0; pc < k; pc += kKC) {
     const index kc = std::min<index>(kKC, k - pc);
     pack_b(kc, n, b + pc * brs, brs, bcs, pb);
-    macro_block(m, n, kc, alpha, a + pc * acs, ars, acs, pb, pc == 0 ? beta : 1.0f, c, ldc,
+    macro_block(m, n, kc, alpha, a + pc * acs, ars, acs, pb, 0, pc == 0 ? beta : 1.0f, c, ldc,
                 ep.pass(pc == 0, pc + kc >= k));
   }
 }
@@ -520,7 +549,7 @@ inline void sgemm_prepacked(index m, index n, index k, float alpha, const float*
   }
   for (index pc = 0; pc < k; pc += kKC)
     macro_block(m, n, std::min<index>(kKC, k - pc), alpha, a + pc * acs, ars, acs, pb + pc * n_pad,
-                pc == 0 ? beta : 1.0f, c, ldc, ep.pass(pc == 0, pc + kKC >= k));
+                0, pc == 0 ? beta : 1.0f, c, ldc, ep.pass(pc == 0, pc + kKC >= k));
 }
 
 /// op(B) (k × n) packed once for many products with it (e.g. the keys of one attention head
