@@ -7,7 +7,9 @@
 /// panels (kKC × kNR, streamed from L2 and reused by every A panel), the A panels, then the kMR ×
 /// kNR micro-kernel that keeps its 2·kMR zmm accumulators in registers over the whole kKC depth.
 /// Panels are zero-padded, so the kernel always runs full tiles and only its store is masked at the
-/// edges.
+/// edges. A row-major op(B) whose width is a whole number of panels is not packed at all: the
+/// micro-kernel steps through its rows in place (the backward's dy·W and dyᵀ·x, where two
+/// threads splitting C by rows would each pack all of B).
 ///
 /// Packing transposes 16 × 16 blocks in registers where the source is strided the wrong way
 /// (A not transposed, B transposed: the x·Wᵀ of Linear), so that no case is a scalar gather.
@@ -341,9 +343,9 @@ inline void micro_kernel(index kc, const float* __restrict pa, index lda,
   }
   for (index p = 0; p < kc; ++p) {
     const __m512 b0 = _mm512_loadu_ps(pb), b1 = _mm512_loadu_ps(pb + 16);
-    if constexpr (kBInPlace) {  // a new row of B per p: its two cache lines, 8 rows ahead
-      _mm_prefetch(reinterpret_cast<const char*>(pb + 8 * ldb), _MM_HINT_T0);
-      _mm_prefetch(reinterpret_cast<const char*>(pb + 8 * ldb + 16), _MM_HINT_T0);
+    if constexpr (kBInPlace) {  // a new row of B per p: its two cache lines, 16 rows ahead
+      _mm_prefetch(reinterpret_cast<const char*>(pb + 16 * ldb), _MM_HINT_T0);
+      _mm_prefetch(reinterpret_cast<const char*>(pb + 16 * ldb + 16), _MM_HINT_T0);
     }
     if constexpr (kPanel == PanelA::packed)
       _mm_prefetch(reinterpret_cast<const char*>(pa + 8 * kMR), _MM_HINT_T0);
