@@ -176,23 +176,12 @@ inline void attention_backward(index batch, index t, index c, index heads, const
         // faster through its own pass, row by row, than tile by tile in the store.
         float dots[kAttentionRows];
         attention_row_dots(rows, d, dO, o + (b * t + r0) * c + h * d, c, dots);
+        const Epilogue to_ds{.shift = dots, .factor = p, .ldf = lds};
         if (!kept_p) {
-          sgemm_packed(rows, 1.0f, dO, c, 1, vt, 0.0f, ds, lds,
-                       Epilogue{.shift = dots, .factor = p, .ldf = lds});
+          sgemm_packed(rows, 1.0f, dO, c, 1, vt, 0.0f, ds, lds, to_ds);
         } else {
           sgemm_packed(rows, 1.0f, dO, c, 1, vt, 0.0f, ds, lds);
-          for (index i = 0; i < rows; ++i) {
-            const float* pi = p + i * lds;
-            float* di = ds + i * lds;
-            const __m512 dot = _mm512_set1_ps(dots[i]);
-            for (index j = 0; j < t; j += 16) {
-              const __mmask16 k = mask_first(t - j);
-              const __m512 dp = _mm512_maskz_loadu_ps(k, di + j);
-              _mm512_mask_storeu_ps(
-                  di + j, k,
-                  _mm512_mul_ps(_mm512_maskz_loadu_ps(k, pi + j), _mm512_sub_ps(dp, dot)));
-            }
-          }
+          row_map_tile(ds, lds, rows, t, to_ds);  // the same map over the whole block
         }
         sgemm(t, d, rows, 1.0f, p, 1, lds, dO, c, 1, beta, dbase + 2 * c, ldq);  // dV += Pᵀ·dO
         // forward was: S = Q·Kᵀ/√D
