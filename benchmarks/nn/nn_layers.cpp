@@ -160,15 +160,17 @@ void BM_Block_Torch(benchmark::State& s) {
   for (auto _ : s) benchmark::DoNotOptimize(block.forward(x).data_ptr());
   set_flops(s, block_flops(512, 384));
 }
-// Argument 0: the inference cache (the backward recomputes the attention probabilities);
-// 1: training mode, Cache::keep_for_backward (the forward keeps them, 6 MiB).
+// Training mode (block.train()). Argument 1: the default cache, which then keeps the attention
+// probabilities (6 MiB); 0: Cache::keep_for_backward(false), the memory-saving option (the
+// backward recomputes them).
 void BM_BlockForwardBackward_Gmap(benchmark::State& s) {
   gmap::nn::TransformerBlock<float> block(384, 6, 4.0);
   randomize(block, 3);
+  block.train();
   const M x = random(512, 384, 4), dy = random(512, 384, 5);
   decltype(block)::Cache cache;
-  cache.keep_for_backward(s.range(0) != 0);
-  s.SetLabel(s.range(0) ? "keep P" : "recompute P");
+  if (s.range(0) == 0) cache.keep_for_backward(false);
+  s.SetLabel(s.range(0) ? "train, keep P" : "train, recompute P");
   for (auto _ : s) {
     block.forward(x, cache);
     benchmark::DoNotOptimize(block.backward(dy, cache).data());
@@ -177,23 +179,24 @@ void BM_BlockForwardBackward_Gmap(benchmark::State& s) {
 }
 // The ratio of the third target, forward+backward over forward, measured so that the
 // VM's drift (over 10% between runs minutes apart) cancels: every iteration times one forward
-// and then one forward+backward, both with the one cache an application would keep (the forward
-// alone in inference mode), and the counters are the medians of each over the run and their
-// ratio. Argument as for BM_BlockForwardBackward_Gmap.
+// in evaluation mode (inference) and then one training-mode forward+backward, both with the one
+// cache an application would keep, and the counters are the medians of each over the run and
+// their ratio. Argument as for BM_BlockForwardBackward_Gmap.
 void BM_BlockBackwardRatio_Gmap(benchmark::State& s) {
   using clock = std::chrono::steady_clock;
   gmap::nn::TransformerBlock<float> block(384, 6, 4.0);
   randomize(block, 3);
   const M x = random(512, 384, 4), dy = random(512, 384, 5);
   decltype(block)::Cache cache;
-  s.SetLabel(s.range(0) ? "keep P" : "recompute P");
+  if (s.range(0) == 0) cache.keep_for_backward(false);
+  s.SetLabel(s.range(0) ? "train, keep P" : "train, recompute P");
   std::vector<double> forward_ms, both_ms;
   for (auto _ : s) {
-    cache.keep_for_backward(false);
+    block.train(false);
     const auto t0 = clock::now();
     benchmark::DoNotOptimize(block.forward(x, cache).data());
     const auto t1 = clock::now();
-    cache.keep_for_backward(s.range(0) != 0);
+    block.train();
     block.forward(x, cache);
     benchmark::DoNotOptimize(block.backward(dy, cache).data());
     const auto t2 = clock::now();

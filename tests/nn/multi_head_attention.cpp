@@ -150,6 +150,61 @@ TEST(MultiHeadAttention, KeptProbabilitiesMatchDoubleAndNeverGoStale) {
   EXPECT_TRUE(gmap::testing::allclose(dx_kept, dx_fresh, 0, 0).ok);
 }
 
+// train(): in training mode a cache that does not say otherwise keeps P; evaluation mode (the
+// initial one) does not; Cache::keep_probabilities overrides both. The results never differ.
+TEST(MultiHeadAttention, TrainingModeKeepsProbabilitiesUnlessTheCacheSaysOtherwise) {
+  nn::MultiHeadAttention<float, Cpu> cpu(32, 4);
+  nn::MultiHeadAttention<double, Reference> dbl(32, 4);
+  gmap::test_nn::randomize(dbl, 27, -0.3, 0.3);
+  gmap::test_nn::copy_parameters(cpu, dbl);
+  EXPECT_FALSE(cpu.training());
+  auto train = [](auto& l, const auto& xx, auto& c) -> const auto& {
+    l.train();
+    return l.forward(xx, c, 2);
+  };
+  const double tol = gmap::tol<float>::eps_12();
+  gmap::test_nn::expect_same_results(cpu, dbl, random_matrix(2 * 37, 32, 28), train, train, tol,
+                                     tol, 29);
+  EXPECT_TRUE(cpu.training());
+  using Mf = gmap::RowMatrix<float>;
+  const Mf x = random_matrix<float>(2 * 30, 32, 30), dy = random_matrix<float>(2 * 30, 32, 31);
+  nn::MultiHeadAttention<float, Cpu>::Cache by_mode, recompute, keep;
+  recompute.keep_probabilities = false;
+  keep.keep_probabilities = true;
+  cpu.zero_grad();
+  cpu.forward(x, by_mode, 2);
+  const Mf dx_train = cpu.backward(dy, by_mode);
+  const Mf dw_train = cpu.qkv().weight_grad();
+  cpu.forward(x, recompute, 2);
+  cpu.zero_grad();
+  const Mf dx_recompute = cpu.backward(dy, recompute);
+  const Mf dw_recompute = cpu.qkv().weight_grad();
+#if defined(GMAP_HAS_SGEMM_AVX512)
+  EXPECT_TRUE(by_mode.p_kept);
+  EXPECT_FALSE(recompute.p_kept);
+  EXPECT_EQ(by_mode.p.rows(), 2 * 4 * 30);
+#endif
+  // Kept and recomputed P differ in their last bits only (E/ΣE against exp(S − lse)).
+  EXPECT_TRUE(gmap::testing::allclose(dx_train, dx_recompute, 64 * gmap::tol<float>::eps(),
+                                      64 * gmap::tol<float>::eps())
+                  .ok);
+  EXPECT_TRUE(gmap::testing::allclose(dw_train, dw_recompute, 64 * gmap::tol<float>::eps(),
+                                      64 * gmap::tol<float>::eps())
+                  .ok);
+  cpu.train(false);
+  EXPECT_FALSE(cpu.training());
+  nn::MultiHeadAttention<float, Cpu>::Cache eval;
+  cpu.forward(x, eval, 2);
+  cpu.forward(x, keep, 2);
+#if defined(GMAP_HAS_SGEMM_AVX512)
+  EXPECT_FALSE(eval.p_kept);
+  EXPECT_EQ(eval.p.size(), 0);
+  EXPECT_TRUE(keep.p_kept);
+#endif
+  cpu.zero_grad();
+  EXPECT_TRUE(gmap::testing::allclose(cpu.backward(dy, eval), dx_recompute, 0, 0).ok);
+}
+
 TEST(MultiHeadAttention, CpuMatchesReferenceAndFloatMatchesDouble) {
   nn::MultiHeadAttention<float, Reference> ref(64, 4);
   nn::MultiHeadAttention<float, Cpu> cpu(64, 4);

@@ -144,6 +144,14 @@ TEST(TransformerBlock, CpuMatchesReferenceAndFloatMatchesDouble) {
   };
   auto plain = [](auto& l, const auto& xx, auto& c) -> const auto& { return l.forward(xx, c, 2); };
   gmap::test_nn::expect_same_results(cpu, dbl, x, keep, plain, tol, tol, 12);
+  // train(): the same, P kept because of the block's mode.
+  auto train = [](auto& l, const auto& xx, auto& c) -> const auto& {
+    l.train();
+    return l.forward(xx, c, 2);
+  };
+  EXPECT_FALSE(cpu.training());
+  gmap::test_nn::expect_same_results(cpu, dbl, x, train, train, tol, tol, 13);
+  EXPECT_TRUE(cpu.training() && cpu.attn().training());
 }
 
 TEST(TransformerEncoder, GradientCheckWithAndWithoutPositions) {
@@ -172,6 +180,19 @@ TEST(TransformerEncoder, GradientCheckWithAndWithoutPositions) {
 
 TEST(TransformerEncoder, NamesLoadAndErrors) {
   nn::TransformerEncoder<float> enc(3, 8, 2);
+  // train() sets every block's mode; in training mode each block's forward keeps P.
+  EXPECT_FALSE(enc.training());
+  enc.train();
+  EXPECT_TRUE(enc.training());
+  nn::TransformerEncoder<float>::Cache tc;
+  enc.forward(random_matrix<float>(6, 8, 40), tc);
+#if defined(GMAP_HAS_SGEMM_AVX512)
+  for (const auto& b : tc.blocks) EXPECT_TRUE(b.attn.p_kept);
+#endif
+  enc.train(false);
+  EXPECT_FALSE(enc.training());
+  enc.forward(random_matrix<float>(6, 8, 40), tc);
+  for (const auto& b : tc.blocks) EXPECT_FALSE(b.attn.p_kept);
   auto p = enc.parameters();
   EXPECT_EQ(p.size(), 3u * 12 + 2);
   EXPECT_EQ(p[0].name, "blocks.0.norm1.weight");

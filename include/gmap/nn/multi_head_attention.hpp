@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <cmath>
+#include <optional>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -23,10 +24,10 @@ namespace gmap::nn {
 /// the B·H (sequence, head) pairs run in parallel through Backend::parallel_for.
 ///
 /// With float, backend::Cpu and an AVX-512 target the core is fused per block of query rows
-/// (backend/detail/attention_avx512.hpp): the forward keeps only each score row's log-sum-exp
-/// and the backward recomputes the probabilities, so no (B·H·T) × T matrix is stored; with
-/// Cache::keep_probabilities the forward stores P and the backward reuses it (training, where
-/// the memory is affordable). Other instantiations always store P in the cache.
+/// (backend/detail/attention_avx512.hpp). In evaluation mode the forward keeps only each score
+/// row's log-sum-exp, so no (B·H·T) × T matrix is stored, and a backward recomputes the
+/// probabilities; in training mode (train()) the forward stores P and the backward reuses it
+/// (Cache::keep_probabilities overrides either). Other instantiations always store P.
 ///
 /// Parameters: `qkv.weight` (3C × C), `qkv.bias` (3C,) when qkv_bias, `proj.weight` (C × C),
 /// `proj.bias` (C,).
@@ -51,11 +52,13 @@ class MultiHeadAttention {
     Eigen::Index batch = 1;
     /// Fused path only (the other paths always store P): whether forward keeps the
     /// probabilities in `p` so that backward reads them instead of recomputing Q·Kᵀ and its
-    /// exponentials. Costs B·H·T² floats (6 MiB for one sequence of T = 512 with 6 heads); the
-    /// attention core's backward is then ~20% faster, and a whole TransformerBlock's
-    /// forward+backward 2–3% faster on 2 threads (benchmarks/nn/README.md). Off by default, so
-    /// that inference never holds the 6 MiB.
-    bool keep_probabilities = false;
+    /// exponentials. Unset (the default): kept in training mode (train(true), as PyTorch's
+    /// autograd saves softmax's output), not in evaluation mode, so that inference never holds
+    /// them. true / false override the mode, e.g. false to train with less memory. Keeping
+    /// costs B·H·T² floats (6 MiB for one sequence of T = 512 with 6 heads); the attention
+    /// core's backward is then ~20% faster, and a whole TransformerBlock's forward+backward
+    /// 2–3% faster on 2 threads (benchmarks/nn/README.md).
+    std::optional<bool> keep_probabilities;
     bool p_kept = false;  ///< set by forward: whether `p` holds this forward's kept P
   };
 
@@ -79,6 +82,12 @@ class MultiHeadAttention {
     qkv_.set_prefix(prefix + "qkv.");
     proj_.set_prefix(prefix + "proj.");
   }
+
+  /// Training mode (on) or evaluation mode (off, the initial mode, as for BatchNorm1d): only
+  /// what the forward keeps for the backward differs (Cache::keep_probabilities), never the
+  /// results; backward works after a forward in either mode.
+  void train(bool on = true) { training_ = on; }
+  bool training() const { return training_; }
 
   /// @param[in]  x     (B·T) × C, B sequences of T tokens
   /// @param[out] cache saved for backward
@@ -237,8 +246,8 @@ class MultiHeadAttention {
     if constexpr (fused) {
       detail::ensure_shape(cache.lse, batch * h_ * t, 1);
       float* keep = nullptr;
-      cache.p_kept = cache.keep_probabilities;
-      if (cache.keep_probabilities) {
+      cache.p_kept = cache.keep_probabilities.value_or(training_);
+      if (cache.p_kept) {
         detail::ensure_shape(cache.p, batch * h_ * t, detail::avx512::attention_score_stride(t));
         keep = cache.p.data();
       }
@@ -267,6 +276,7 @@ class MultiHeadAttention {
 
   Eigen::Index c_, h_;
   Linear<Scalar, Backend> qkv_, proj_;
+  bool training_ = false;
 };
 
 }  // namespace gmap::nn

@@ -32,10 +32,11 @@ class TransformerBlock {
     typename MultiHeadAttention<Scalar, Backend>::Cache attn;
     typename Mlp<Scalar, Backend>::Cache mlp;
     Matrix x1, y, dx1, dx;
-    /// Training mode: the forward keeps the attention probabilities (6 MiB for one sequence
-    /// of T = 512 with 6 heads: B·H·T² floats) so that the backward does not recompute them;
-    /// see MultiHeadAttention::Cache::keep_probabilities (same results; forward+backward of a
-    /// ViT-S block 2–3% faster on 2 threads; off by default, for inference).
+    /// Overrides the block's mode (train()) for this cache: whether the forward keeps the
+    /// attention probabilities (6 MiB for one sequence of T = 512 with 6 heads: B·H·T² floats)
+    /// so that the backward does not recompute them; see
+    /// MultiHeadAttention::Cache::keep_probabilities (same results; false trains with less
+    /// memory, the block's forward+backward then 2–3% slower on 2 threads).
     void keep_for_backward(bool on) { attn.keep_probabilities = on; }
   };
 
@@ -69,6 +70,12 @@ class TransformerBlock {
     norm2_.set_prefix(prefix + "norm2.");
     mlp_.set_prefix(prefix + "mlp.");
   }
+
+  /// Training mode (on) or evaluation mode (off, the initial mode): in training mode the
+  /// forward keeps the attention probabilities for the backward (see
+  /// MultiHeadAttention::train); the results are the same in both.
+  void train(bool on = true) { attn_.train(on); }
+  bool training() const { return attn_.training(); }
 
   /// @param[in] x (B·T) × C  @param[in] batch B  @return (B·T) × C (reference to cache.y)
   template <class Derived>

@@ -58,6 +58,12 @@ class TransformerEncoder {
     norm_.set_prefix(prefix + "norm.");
   }
 
+  /// Training or evaluation mode (the initial one) for every block; see TransformerBlock::train.
+  void train(bool on = true) {
+    for (auto& b : blocks_) b.train(on);
+  }
+  bool training() const { return blocks_.front().training(); }
+
   /// @param[in] x (B·T) × C  @param[in] batch B  @return (B·T) × C (reference into the cache)
   template <class Derived>
   const Matrix& forward(const Eigen::MatrixBase<Derived>& x, Cache& cache,
