@@ -324,6 +324,29 @@ TEST(SgemmAvx512, RowSumsOfAMatchDoubleOnEveryPath) {
       check(storage, rs, cs, m, k, sums, start, what + " alpha=0 layout " + std::to_string(layout));
     }
   }
+  // The backend's whole Linear backward (dx and dW side by side on half the threads each):
+  // against double for both split directions of each product, with and without db.
+  for (auto [o, in, n] :
+       {std::tuple<Idx, Idx, Idx>{100, 300, 128}, {300, 100, 128}, {64, 96, 500}}) {
+    Mf dy(n, o), x(n, in), W(o, in), dW(o, in), db(1, o), dx(3, 3);
+    fill(dy, rng);
+    fill(x, rng);
+    fill(W, rng);
+    fill(dW, rng);
+    fill(db, rng);
+    const Mf dW0 = dW, db0 = db;
+    const Oracle want_dw = oracle(dy, true, x, false, 1.0f, 1.0f, dW);
+    gmap::backend::Cpu::linear_backward(dy, x, W, dx, dW, &db);
+    ASSERT_EQ(dx.rows(), n);
+    ASSERT_EQ(dx.cols(), in);
+    const std::string what = "linear_backward o=" + std::to_string(o) + " n=" + std::to_string(n);
+    EXPECT_TRUE(close(dx, oracle(dy, false, W, false, 1.0f, 0.0f, dx))) << what;
+    EXPECT_TRUE(close(dW, want_dw)) << what;
+    check(dy, 1, o, o, n, db, db0, what);
+    dW = dW0;
+    gmap::backend::Cpu::linear_backward(dy, x, W, dx, dW, nullptr);  // no bias
+    EXPECT_TRUE(close(dW, want_dw)) << what << " without db";
+  }
   // The backend's threaded weight gradient: split by columns (in ≥ out) and by rows.
   for (auto [o, in, n] : {std::tuple<Idx, Idx, Idx>{100, 300, 64}, {300, 100, 64}}) {
     Mf dy(n, o), x(n, in), dW(o, in), db(1, o);

@@ -56,6 +56,39 @@ TEST(LayerNorm, CpuMatchesReferenceAndFloatMatchesDouble) {
   gmap::test_nn::expect_same_results(cpu, dbl, x, fwd, fwd, tol, tol, 8);
 }
 
+// float on Cpu (with AVX-512: one pass per block of rows, dγ and dβ summed per block) against
+// double: fewer rows than blocks, a width that is no multiple of 16, and ViT-S's 384; then
+// backward_add against the double residual + backward.
+TEST(LayerNorm, FloatCpuBackwardMatchesDoubleOnRaggedShapes) {
+  using Mf = gmap::RowMatrix<float>;
+  for (auto [n, c] : {std::pair<Eigen::Index, Eigen::Index>{3, 37}, {101, 37}, {513, 384}}) {
+    nn::LayerNorm<float, Cpu> cpu(c);
+    nn::LayerNorm<double, Cpu> dbl(c);
+    gmap::test_nn::randomize(dbl, 41);
+    gmap::test_nn::copy_parameters(cpu, dbl);
+    const Md x = random_matrix(n, c, 42, -2, 2);
+    const double tol = 4 * gmap::tol<float>::eps_12();  // c-term float reductions, ÷σ
+    gmap::test_nn::expect_same_results(cpu, dbl, x, fwd, fwd, tol, tol, 43);
+    const Md dy = random_matrix(n, c, 44), r = random_matrix(n, c, 45);
+    nn::LayerNorm<float, Cpu>::Cache cf;
+    nn::LayerNorm<double, Cpu>::Cache cd;
+    cpu.forward(Mf(x.cast<float>()), cf);
+    dbl.forward(x, cd);
+    cpu.zero_grad();
+    dbl.zero_grad();
+    Mf out;
+    cpu.backward_add(Mf(dy.cast<float>()), cf, Mf(r.cast<float>()), out);
+    const Md expect = r + dbl.backward(dy, cd);
+    auto ok = gmap::testing::allclose(out, expect, tol, tol);
+    EXPECT_TRUE(ok.ok) << "n=" << n << " c=" << c << " " << ok.report;
+    ok = gmap::testing::allclose(cpu.weight_grad(), dbl.weight_grad(), tol * std::sqrt(double(n)),
+                                 tol);
+    EXPECT_TRUE(ok.ok) << "dgamma n=" << n << " " << ok.report;
+    ok = gmap::testing::allclose(cpu.bias_grad(), dbl.bias_grad(), tol * std::sqrt(double(n)), tol);
+    EXPECT_TRUE(ok.ok) << "dbeta n=" << n << " " << ok.report;
+  }
+}
+
 // backward_add (the pre-norm block's residual gradient in the same pass): residual + backward,
 // the same parameter gradients, the cache's dx untouched, errors for a bad residual.
 TEST(LayerNorm, BackwardAddIsResidualPlusBackward) {

@@ -3,12 +3,14 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <type_traits>
 #include <vector>
 
 #include "gmap/backend/cpu.hpp"
+#include "gmap/backend/detail/layer_norm_avx512.hpp"
 #include "gmap/nn/detail/common.hpp"
 
 namespace gmap::nn {
@@ -25,10 +27,11 @@ class LayerNorm {
   using Matrix = RowMatrix<Scalar>;
   /// Saved by forward: the normalized input and the per-row 1/σ.
   struct Cache {
-    Matrix xhat;  ///< N × C, (x − μ)·rstd
-    Matrix rstd;  ///< N × 1
-    Matrix y;     ///< N × C
-    Matrix dx;    ///< N × C
+    Matrix xhat;     ///< N × C, (x − μ)·rstd
+    Matrix rstd;     ///< N × 1
+    Matrix y;        ///< N × C
+    Matrix dx;       ///< N × C
+    Matrix partial;  ///< backward workspace (AVX-512 path: per row block, dγ and dβ partial sums)
   };
 
   /// @param channels C ≥ 1
@@ -133,6 +136,31 @@ class LayerNorm {
                                       "; call forward with this cache first");
     const Eigen::Index n = dy.rows();
     detail::ensure_shape(out, n, c_);
+#if defined(GMAP_HAS_SGEMM_AVX512)
+    if constexpr (std::is_same_v<Scalar, float> && std::is_same_v<Backend, backend::Cpu> &&
+                  std::is_same_v<Derived, Matrix> &&
+                  (!with_residual || std::is_same_v<DerivedR, Matrix>)) {
+      // One pass per row block (dx and the partial sums of dγ, dβ from the same loads), the
+      // blocks' partial sums added at the end: a fixed split, so the sums do not depend on the
+      // number of threads.
+      constexpr Eigen::Index kBlocks = 8;
+      const Eigen::Index blocks = std::min(n, kBlocks);
+      detail::ensure_shape(cache.partial, blocks, 2 * c_);
+      Backend::parallel_for(blocks, [&](std::ptrdiff_t b0, std::ptrdiff_t b1, unsigned) {
+        for (std::ptrdiff_t blk = b0; blk < b1; ++blk) {
+          float* sums = cache.partial.row(blk).data();
+          std::fill_n(sums, 2 * c_, 0.0f);
+          detail::avx512::layer_norm_backward_rows(
+              n * blk / blocks, n * (blk + 1) / blocks, c_, dy.derived().data(), cache.xhat.data(),
+              cache.rstd.data(), weight_.data(),
+              with_residual ? residual.derived().data() : nullptr, out.data(), sums, sums + c_);
+        }
+      });
+      dweight_ += cache.partial.leftCols(c_).colwise().sum();
+      dbias_ += cache.partial.rightCols(c_).colwise().sum();
+      return;
+    }
+#endif
     // forward was: y = x̂·γ + β
     if constexpr (std::is_same_v<Derived, Matrix>) {
       detail::add_column_sums<Backend>(dy.derived(), &cache.xhat, dweight_, &dbias_);

@@ -103,11 +103,12 @@ class Linear {
     // A plain matrix is used as is; an expression is evaluated once (Eigen's GEMM needs storage).
     const auto& g = dy.eval();
     // forward was: y = x·Wᵀ + b
-    detail::ensure_shape(cache.dx, dy.rows(), in_);
-    Backend::gemm(g, false, weight_, false, Scalar(1), Scalar(0), cache.dx);
     if constexpr (std::is_same_v<std::remove_cvref_t<decltype(g)>, Matrix>) {
-      detail::linear_weight_grad<Backend>(g, cache.x, dweight_, has_bias_ ? &dbias_ : nullptr);
+      detail::linear_backward<Backend>(g, cache.x, weight_, cache.dx, dweight_,
+                                       has_bias_ ? &dbias_ : nullptr);
     } else {
+      detail::ensure_shape(cache.dx, dy.rows(), in_);
+      Backend::gemm(g, false, weight_, false, Scalar(1), Scalar(0), cache.dx);
       Backend::gemm(g, true, cache.x, false, Scalar(1), Scalar(1), dweight_);
       if (has_bias_) dbias_ += g.colwise().sum();
     }

@@ -161,4 +161,21 @@ void ensure_shape(M& m, Eigen::Index rows, Eigen::Index cols) {
   if (m.rows() != rows || m.cols() != cols) m.resize(rows, cols);
 }
 
+/// A Linear's backward: dx = dy·W (dx resized), dW += dyᵀ·x and, when db is not null,
+/// db += Σ_rows dy; through Backend::linear_backward where the backend has one for Scalar
+/// (backend::Cpu on AVX-512 runs the two products side by side), else a GEMM and
+/// linear_weight_grad.
+template <class Backend, class Scalar>
+void linear_backward(const RowMatrix<Scalar>& dy, const RowMatrix<Scalar>& x,
+                     const RowMatrix<Scalar>& W, RowMatrix<Scalar>& dx, RowMatrix<Scalar>& dW,
+                     RowMatrix<Scalar>* db) {
+  if constexpr (requires { Backend::linear_backward(dy, x, W, dx, dW, db); }) {
+    Backend::linear_backward(dy, x, W, dx, dW, db);
+  } else {
+    ensure_shape(dx, dy.rows(), W.cols());
+    Backend::gemm(dy, false, W, false, Scalar(1), Scalar(0), dx);
+    linear_weight_grad<Backend>(dy, x, dW, db);
+  }
+}
+
 }  // namespace gmap::detail
