@@ -224,8 +224,8 @@ struct Cpu {
   /// The two products have the same FLOPs, so on two or more threads they run side by side,
   /// each on half the threads (one thread each on two), instead of one after the other on all:
   /// no thread packs an operand another thread packs too, and each product is cut in fewer,
-  /// larger parts (4–6% faster for the ViT-S layers on 2 threads). dx must be neither dy, x, W
-  /// nor dW.
+  /// larger parts (1–6% faster for the ViT-S layers on 2 threads, isolated). dx must be neither dy,
+  /// x, W nor dW.
   static void linear_backward(const RowMatrix<float>& dy, const RowMatrix<float>& x,
                               const RowMatrix<float>& W, RowMatrix<float>& dx, RowMatrix<float>& dW,
                               RowMatrix<float>* db) {
