@@ -1,12 +1,13 @@
 # gmap-data: dataset generation (procedural objects and PartNet-Mobility) in the GMAP layout.
 # Needs Embree (gmap::embree) and CLI11 (Debian libcli11-dev).
 find_package(CLI11 QUIET CONFIG)
-if(NOT TARGET gmap::embree OR NOT CLI11_FOUND)
-  message(STATUS "gmap: gmap-data skipped (needs gmap::embree and CLI11)")
+# FCL (gmap::collision) keeps the drawn joint states free of intersecting parts.
+if(NOT TARGET gmap::embree OR NOT CLI11_FOUND OR NOT TARGET gmap::collision)
+  message(STATUS "gmap: gmap-data skipped (needs gmap::embree, CLI11 and gmap::collision)")
   return()
 endif()
 add_executable(gmap-data main.cpp)
-target_link_libraries(gmap-data PRIVATE gmap::gmap gmap::embree CLI11::CLI11)
+target_link_libraries(gmap-data PRIVATE gmap::gmap gmap::embree gmap::collision CLI11::CLI11)
 # The PartNet-Mobility loader's optional OBJ backend (gmap/scene/partnet_mobility.hpp).
 foreach(t gmap::tinyobjloader gmap::urdfdom gmap::partnet_mobility)
   if(TARGET ${t})

@@ -15,6 +15,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -147,8 +148,9 @@ int run_jobs(const std::vector<Instance>& instances, const CommonOptions& o, boo
     gmap::scene::DepthImage image;
     gmap::scene::PointCloudSample<double> sample;
     Eigen::VectorXd q;
-    int cached = -1;
+    int cached = -1, parts_of = -1;
     gmap_data::Object obj;
+    std::unique_ptr<gmap_data::PartCollisions> parts;
     for (std::size_t k; (k = next.fetch_add(1)) < todo.size();) {
       const Job job = todo[k];
       const Instance& in = instances[std::size_t(job.instance)];
@@ -165,9 +167,13 @@ int run_jobs(const std::vector<Instance>& instances, const CommonOptions& o, boo
           cached = job.instance;
         }
         const gmap_data::Object& o_ref = generated ? obj : *in.object;
+        if (parts_of != job.instance) {  // the object's meshes as FCL BVHs, once per instance
+          parts = std::make_unique<gmap_data::PartCollisions>(o_ref);
+          parts_of = job.instance;
+        }
         const double yaw = generated ? 0.0 : in.yaw;
         const std::uint64_t sseed = mix_seed(in.seed, 1000 + std::uint64_t(job.state));
-        if (!gmap_data::make_sample(rc, o_ref, sseed, ropts, yaw, image, sample, q)) {
+        if (!gmap_data::make_sample(rc, o_ref, sseed, ropts, yaw, image, sample, q, parts.get())) {
           std::lock_guard<std::mutex> lock(log_mutex);
           std::fprintf(stderr, "\ngmap-data: %s: no viewpoint saw the object; skipped\n",
                        name.c_str());

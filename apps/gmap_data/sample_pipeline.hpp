@@ -19,6 +19,7 @@
 #include "gmap/scene/joint_ground_truth.hpp"
 #include "gmap/scene/point_cloud_sample.hpp"
 #include "gmap/scene/raycast_embree.hpp"
+#include "part_collisions.hpp"
 
 namespace gmap_data {
 
@@ -70,17 +71,25 @@ inline double front_yaw(const Object& obj) {
 
 /// Renders one sample of `obj`: joint states s ~ U[0, 1] per movable joint, a viewpoint from
 /// opts.view around `yaw`, noise and N points. Everything is a function of `sample_seed`.
+/// With `parts` (built for `obj`), the states are drawn again while two parts would intersect
+/// (draw_free_states), so that every sample is a pose the object can take.
 /// @param[out] q  the joint vector used
 /// @return false if no viewpoint of max_attempts saw the object
 inline bool make_sample(gmap::scene::EmbreeRaycaster& rc, const Object& obj,
                         std::uint64_t sample_seed, const RenderOptions& opts, double yaw,
                         gmap::scene::DepthImage& image, gmap::scene::PointCloudSample<double>& out,
-                        Eigen::VectorXd& q) {
+                        Eigen::VectorXd& q, PartCollisions* parts = nullptr) {
   using namespace gmap::scene;
   gmap::scene::detail::Rng rng(gmap::scene::detail::mix_seed(sample_seed, 1));
   Eigen::VectorXd s = Eigen::VectorXd::Zero(Eigen::Index(obj.joints.size()));
-  for (std::size_t j = 0; j < obj.joints.size(); ++j)
-    if (is_movable(obj.joints[j].type)) s[Eigen::Index(j)] = rng.uniform();
+  const auto draw = [&](Eigen::VectorXd& states) {
+    for (std::size_t j = 0; j < obj.joints.size(); ++j)
+      if (is_movable(obj.joints[j].type)) states[Eigen::Index(j)] = rng.uniform();
+  };
+  if (parts)
+    draw_free_states(obj, *parts, draw, s);
+  else
+    draw(s);
   q = joint_positions_from_states(obj, s);
   const auto T = forward_kinematics(obj, q);
   const auto [center, radius] = bounding_sphere(obj, T);

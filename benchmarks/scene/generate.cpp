@@ -1,10 +1,10 @@
 // Throughput of `gmap-data generate` (issue 5 §7): samples per second for 8192-point clouds
-// rendered from 640×480 depth images, whole pipeline per sample (generate the object, draw joint
-// states and a viewpoint, build the Embree scene, ray cast, add noise, sample, convert to the
-// on-disk record; *_Write also writes the sample folder), on 1 and 2 threads (one Embree scene
-// per thread, as gmap-data does). Stage benchmarks break the time down. There is no other
-// implementation of this pipeline to run side by side (the public GMAP reproduction renders with
-// SAPIEN on a GPU).
+// rendered from 640×480 depth images, whole pipeline per sample (generate the object, build its
+// parts' FCL meshes, draw joint states free of intersecting parts and a viewpoint, build the Embree
+// scene, ray cast, add noise, sample, convert to the on-disk record; *_Write also writes the sample
+// folder), on 1 and 2 threads (one Embree scene per thread, as gmap-data does). Stage benchmarks
+// break the time down. There is no other implementation of this pipeline to run side by side (the
+// public GMAP reproduction renders with SAPIEN on a GPU).
 #include <benchmark/benchmark.h>
 #include <unistd.h>
 
@@ -28,8 +28,9 @@ struct Worker {
 void one_sample(Worker& w, std::uint64_t k, bool write, const std::filesystem::path& dir) {
   const Category c = all_categories[k % all_categories.size()];
   const auto obj = generate_object<double>(c, k / all_categories.size());
+  gmap_data::PartCollisions parts(obj);  // as gmap-data builds it, once per object
   if (!gmap_data::make_sample(w.rc, obj, detail::mix_seed(k, 7), w.opts, 0.0, w.image, w.sample,
-                              w.q))
+                              w.q, &parts))
     return;
   const auto rec = gmap_data::to_record(w.sample, obj.name, obj.category, w.q);
   benchmark::DoNotOptimize(rec.points.data());
@@ -104,7 +105,28 @@ void BM_Stage_Sample8192(benchmark::State& state) {
   std::uint64_t k = 0;
   for (auto _ : state) sample_point_cloud(s.image, s.cam, labels, 8192, k++, out);
 }
+// The parts' FCL meshes (once per object in gmap-data) and one draw of joint states free of
+// intersecting parts (redrawn while two parts intersect).
+void BM_Stage_PartCollisionsBuild(benchmark::State& state) {
+  Stage s;
+  for (auto _ : state) benchmark::DoNotOptimize(gmap_data::PartCollisions(s.obj).checked_pairs());
+}
+void BM_Stage_DrawFreeStates(benchmark::State& state) {
+  Stage s;
+  gmap_data::PartCollisions parts(s.obj);
+  detail::Rng rng(11);
+  Eigen::VectorXd states(Eigen::Index(s.obj.joints.size()));
+  const auto draw = [&](Eigen::VectorXd& st) {
+    for (std::size_t j = 0; j < s.obj.joints.size(); ++j)
+      st[Eigen::Index(j)] = is_movable(s.obj.joints[j].type) ? rng.uniform() : 0.0;
+  };
+  std::int64_t draws = 0;
+  for (auto _ : state) draws += gmap_data::draw_free_states(s.obj, parts, draw, states);
+  state.counters["draws"] = double(draws) / double(state.iterations());
+}
 BENCHMARK(BM_Stage_GenerateObject);
+BENCHMARK(BM_Stage_PartCollisionsBuild);
+BENCHMARK(BM_Stage_DrawFreeStates);
 BENCHMARK(BM_Stage_BuildScene);
 BENCHMARK(BM_Stage_Render640x480);
 BENCHMARK(BM_Stage_Noise);

@@ -2,7 +2,12 @@
 # defined later (apps/ is added after tests/), so their paths reach the tests as generator
 # expressions and the same conditions as apps/<tool>/CMakeLists.txt decide whether they exist.
 find_package(CLI11 QUIET CONFIG)
-if(TARGET gmap::embree AND CLI11_FOUND AND GMAP_BUILD_APPS)
+# gmap-data's part collision check, a header of the tool (needs FCL only).
+if(TARGET gmap::collision)
+  gmap_add_test(test_apps_part_collisions part_collisions.cpp LIBS gmap::collision)
+  target_include_directories(test_apps_part_collisions PRIVATE ${PROJECT_SOURCE_DIR}/apps/gmap_data)
+endif()
+if(TARGET gmap::embree AND CLI11_FOUND AND GMAP_BUILD_APPS AND TARGET gmap::collision)
   gmap_add_test(test_apps_gmap_data gmap_data.cpp)
   target_compile_definitions(test_apps_gmap_data PRIVATE GMAP_DATA_EXE="$<TARGET_FILE:gmap-data>")
   add_dependencies(test_apps_gmap_data gmap-data)
