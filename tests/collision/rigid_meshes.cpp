@@ -66,10 +66,22 @@ bool inside(const Eigen::Vector3d& ha, const Eigen::Isometry3d& Ta, const Eigen:
   return true;
 }
 
+// The mesh of a unit cube centred on the origin.
+template <class S>
+struct UnitCube {
+  V<S> v;
+  F f;
+  UnitCube() { box<S>(Eigen::Vector3d(0.5, 0.5, 0.5), v, f); }
+};
+
 }  // namespace
 
 template <class S>
-class RigidMeshesTest : public ::testing::Test {};
+class RigidMeshesTest : public ::testing::Test {
+ protected:
+  const UnitCube<S> cube;       // the mesh the single-case tests use
+  gmap::RigidMeshes<S> meshes;  // empty
+};
 using Scalars = ::testing::Types<float, double>;
 TYPED_TEST_SUITE(RigidMeshesTest, Scalars);
 
@@ -120,10 +132,8 @@ TYPED_TEST(RigidMeshesTest, RandomBoxPairsMatchTheSeparatingAxisTheorem) {
 TYPED_TEST(RigidMeshesTest, MovingOneBodyChangesTheAnswerAndEmptyBodiesNeverCollide) {
   using S = TypeParam;
   using Iso = typename gmap::RigidMeshes<S>::Iso3;
-  gmap::RigidMeshes<S> meshes;
-  V<S> v;
-  F f;
-  box<S>(Eigen::Vector3d(0.5, 0.5, 0.5), v, f);
+  const auto& [v, f] = this->cube;
+  auto& meshes = this->meshes;
   const std::size_t a = meshes.add_body(), b = meshes.add_body(), empty = meshes.add_body();
   meshes.add_mesh(a, v, f);
   meshes.add_mesh(b, v, f);
@@ -140,10 +150,8 @@ TYPED_TEST(RigidMeshesTest, MovingOneBodyChangesTheAnswerAndEmptyBodiesNeverColl
 TYPED_TEST(RigidMeshesTest, BadUseThrowsNamingTheFunction) {
   using S = TypeParam;
   using Iso = typename gmap::RigidMeshes<S>::Iso3;
-  gmap::RigidMeshes<S> meshes;
-  V<S> v;
-  F f;
-  box<S>(Eigen::Vector3d(0.5, 0.5, 0.5), v, f);
+  const auto& [v, f] = this->cube;
+  auto& meshes = this->meshes;
   const auto expect_message = [](auto&& call, const char* prefix) {
     try {
       call();
