@@ -83,27 +83,30 @@ class PartCollisions {
 template <class Draw>
 int draw_free_states(const PartCollisions::Object& obj, PartCollisions& parts, Draw&& draw,
                      Eigen::VectorXd& s, int redraws = 16) {
+  const auto hits_at = [&] {
+    return parts.intersecting(gmap::scene::joint_positions_from_states(obj, s));
+  };
   int draws = 0;
-  for (;;) {
+  std::vector<std::pair<std::size_t, std::size_t>> hits;
+  do {
     draw(s);
     ++draws;
-    if (parts.intersecting(gmap::scene::joint_positions_from_states(obj, s)).empty()) return draws;
-    if (draws > redraws) break;
-  }
+    hits = hits_at();
+  } while (!hits.empty() && draws <= redraws);
   // The open movable joint nearest above `link`, or -1.
   const auto open_joint_above = [&](int link) {
     for (int j; (j = obj.parent_joint(link)) >= 0; link = obj.joints[std::size_t(j)].parent)
       if (gmap::scene::is_movable(obj.joints[std::size_t(j)].type) && s[j] != 0.0) return j;
     return -1;
   };
-  for (;;) {
-    const auto hits = parts.intersecting(gmap::scene::joint_positions_from_states(obj, s));
-    if (hits.empty()) return draws;
+  while (!hits.empty()) {
     int j = open_joint_above(int(hits.front().second));
     if (j < 0) j = open_joint_above(int(hits.front().first));
-    if (j < 0) return draws;  // both links at rest: their pair is not checked, cannot happen
+    if (j < 0) break;  // both links at rest: their pair is not checked, cannot happen
     s[j] = s[j] > 1.0 / 64 ? 0.5 * s[j] : 0.0;
+    hits = hits_at();
   }
+  return draws;
 }
 
 }  // namespace gmap_data
