@@ -10,7 +10,8 @@
 //   4. perception of that part — its segmentation and joint (type ρ, axis o, position u, state s,
 //      range L) — comes from the renderer's ground truth: no trained GMAP model ships yet, and the
 //      demo says so in its output rather than pretending;
-//   5. contact candidates on the part are scored (leverage about the axis for a hinge, front-most
+//   5. (steps 3–5 are gmap::Pipeline, with gmap::GroundTruthPerception as its perception policy)
+//      contact candidates on the part are scored (leverage about the axis for a hinge, front-most
 //      for a drawer: a geometric stand-in for Afford-Net's action score), the gripper approaches
 //      against the estimated surface normal, and the best candidate whose approach and articulated
 //      motion are collision-free against the static points (FCL octree) is kept;
@@ -27,7 +28,6 @@
 #include <exception>
 #include <filesystem>
 #include <fstream>
-#include <optional>
 #include <string>
 #include <vector>
 
@@ -35,6 +35,7 @@
 #include "gmap/geometry.hpp"
 #include "gmap/io/ply.hpp"
 #include "gmap/kinematics.hpp"
+#include "gmap/pipeline.hpp"
 #include "gmap/scene.hpp"
 #include "gmap/scene/raycast_embree.hpp"
 
@@ -85,97 +86,6 @@ Args parse_args(int argc, char** argv) {
     }
   }
   return a;
-}
-
-/// Centroid of the points with seg label `label`.
-Vec3 centroid(const Sample& s, int label) {
-  Vec3 c = Vec3::Zero();
-  int n = 0;
-  for (Eigen::Index i = 0; i < s.points.rows(); ++i)
-    if (s.seg_label[std::size_t(i)] == label) c += s.points.row(i).transpose(), ++n;
-  return n ? Vec3(c / n) : c;
-}
-
-int visible_points(const Sample& s, int label) {
-  return int(std::count(s.seg_label.begin(), s.seg_label.end(), label));
-}
-
-bool is_kind(const gmap::scene::JointGroundTruth<double>& g, gmap::PartKind kind) {
-  const bool door =
-      g.semantic.find("door") != std::string::npos || g.params.type == gmap::JointType::revolute;
-  const bool drawer =
-      g.semantic.find("drawer") != std::string::npos || g.params.type == gmap::JointType::prismatic;
-  switch (kind) {
-    case gmap::PartKind::door:
-      return door && g.params.type == gmap::JointType::revolute;
-    case gmap::PartKind::drawer:
-      return drawer && g.params.type == gmap::JointType::prismatic;
-    default:
-      return true;
-  }
-}
-
-/// The part index (into sample.parts) the command names, among parts with enough visible points.
-/// Parts are ordered left to right (camera x), then top to bottom (camera y), for "door 2";
-/// "left"/"right"/"top"/"bottom" pick the extreme one.
-std::size_t select_part(const Sample& s, const gmap::Command& cmd) {
-  struct Item {
-    std::size_t part;
-    Vec3 c;
-  };
-  std::vector<Item> items;
-  for (std::size_t k = 0; k < s.parts.size(); ++k) {
-    const int label = int(k) + 1;
-    if (visible_points(s, label) < 50) continue;
-    if (cmd.part.kind == gmap::PartKind::door || cmd.part.kind == gmap::PartKind::drawer)
-      if (!is_kind(s.parts[k], cmd.part.kind)) continue;
-    items.push_back({k, centroid(s, label)});
-  }
-  if (items.empty())
-    throw gmap::runtime_error(
-        "[gmap] gmap-demo: no visible part matches the command; try another --seed, --category "
-        "or a command naming another kind of part");
-  std::stable_sort(items.begin(), items.end(), [](const Item& a, const Item& b) {
-    if (std::abs(a.c.x() - b.c.x()) > 0.05) return a.c.x() < b.c.x();
-    return a.c.y() < b.c.y();
-  });
-  using gmap::PartSide;
-  auto pick = [&](auto better) {
-    return std::min_element(items.begin(), items.end(), better)->part;
-  };
-  switch (cmd.part.side) {
-    case PartSide::left:
-      return pick([](auto& a, auto& b) { return a.c.x() < b.c.x(); });
-    case PartSide::right:
-      return pick([](auto& a, auto& b) { return a.c.x() > b.c.x(); });
-    case PartSide::top:
-      return pick([](auto& a, auto& b) { return a.c.y() < b.c.y(); });
-    case PartSide::bottom:
-      return pick([](auto& a, auto& b) { return a.c.y() > b.c.y(); });
-    default:
-      break;
-  }
-  if (cmd.part.index >= 1) {
-    if (std::size_t(cmd.part.index) > items.size())
-      throw gmap::runtime_error("[gmap] gmap-demo: the command names part " +
-                                std::to_string(cmd.part.index) + " but only " +
-                                std::to_string(items.size()) + " such parts are visible");
-    return items[std::size_t(cmd.part.index) - 1].part;
-  }
-  return items.front().part;
-}
-
-/// A gripper pose at p approaching along −n (into the surface), fingers closing across `along`.
-Iso3 grasp_pose(const Vec3& p, const Vec3& n, const Vec3& along) {
-  const Vec3 z = -n.normalized();
-  Vec3 y = z.cross(along);
-  if (y.norm() < 1e-6) y = z.unitOrthogonal();
-  y.normalize();
-  const Vec3 x = y.cross(z);
-  Iso3 T = Iso3::Identity();
-  T.linear() << x, y, z;
-  T.translation() = p;
-  return T;
 }
 
 const char* phase_name(gmap::PlanPhase p) {
@@ -240,16 +150,20 @@ int main(int argc, char** argv) {
     std::printf("    propagated %ld x %ld features back to every point (%.1f ms)\n",
                 long(features.rows()), long(features.cols()), ms_since(t0));
 
-    // 3. Command → part.
+    // 3–5. gmap::Pipeline: perception (here the renderer's ground truth) → the commanded part →
+    // contact candidates scored on it → the best collision-free one (FCL octree of the static
+    // points) → the eq. 18–19 plan and its collision check.
+    t0 = std::chrono::steady_clock::now();
     const gmap::Command cmd = gmap::Command::parse(args.command);
-    const std::size_t k = select_part(sample, cmd);
-    const int label = int(k) + 1;
-    const auto& part = sample.parts[k];
-    gmap::Joint<double> joint = part.params;
-    const double s_target = cmd.apply(joint.state);
+    gmap::Pipeline<double, gmap::GroundTruthPerception<double>> pipeline{
+        gmap::GroundTruthPerception<double>(sample)};
+    const auto result = pipeline.run(sample.points, cmd);
+    const int label = int(result.part) + 1;
+    const auto& part = sample.parts[result.part];
+    const gmap::Joint<double>& joint = result.joint;
     std::printf("[3] command \"%s\" -> part %d '%s' (%s), s = %.2f -> s' = %.2f\n",
                 args.command.c_str(), label, part.semantic.c_str(), part.name.c_str(), joint.state,
-                s_target);
+                result.s_target);
     std::printf(
         "[4] perception: ground truth from the renderer (no trained GMAP model ships yet)\n");
     std::printf("    joint %s, o = (%.3f %.3f %.3f), u = (%.3f %.3f %.3f), L = %.3f %s\n",
@@ -257,78 +171,19 @@ int main(int argc, char** argv) {
                 joint.axis.y(), joint.axis.z(), joint.origin.x(), joint.origin.y(),
                 joint.origin.z(), joint.range,
                 joint.type == gmap::JointType::revolute ? "rad" : "m");
-
-    // 5. Contact candidates, collision-checked against the static points.
-    t0 = std::chrono::steady_clock::now();
-    std::vector<Eigen::Index> part_rows;
-    for (Eigen::Index i = 0; i < sample.points.rows(); ++i)
-      if (sample.seg_label[std::size_t(i)] == label) part_rows.push_back(i);
-    Points P_part(Eigen::Index(part_rows.size()), 3);
-    for (Eigen::Index r = 0; r < P_part.rows(); ++r)
-      P_part.row(r) = sample.points.row(part_rows[std::size_t(r)]);
-    const Vec3 c_part = P_part.colwise().mean().transpose();
-    std::vector<double> leverage(std::size_t(P_part.rows()));
-    for (Eigen::Index r = 0; r < P_part.rows(); ++r) {
-      const Vec3 p = P_part.row(r).transpose();
-      if (joint.type == gmap::JointType::revolute) {
-        const Vec3 d = p - joint.origin;
-        leverage[std::size_t(r)] = (d - d.dot(joint.axis) * joint.axis).norm();
-      } else {
-        const Vec3 d = p - c_part;
-        leverage[std::size_t(r)] =
-            d.dot(joint.axis) - 0.5 * (d - d.dot(joint.axis) * joint.axis).norm();
-      }
-    }
-    std::vector<Eigen::Index> order(std::size_t(P_part.rows()));
-    for (std::size_t i = 0; i < order.size(); ++i) order[i] = Eigen::Index(i);
-    std::sort(order.begin(), order.end(),
-              [&](auto a, auto b) { return leverage[std::size_t(a)] > leverage[std::size_t(b)]; });
-    const Vec3 viewpoint = Vec3::Zero();  // the camera centre
-    const Vec3 across = joint.type == gmap::JointType::revolute ? joint.axis : Vec3(0, 1, 0);
-    gmap::PlanOptions<double> plan_options;
-    std::vector<gmap::ContactCandidate<double>> candidates;
-    std::vector<double> scores;
-    std::vector<gmap::Plan<double>> plans;
-    const std::size_t n_candidates = std::min<std::size_t>(24, order.size());
-    for (std::size_t c = 0; c < n_candidates; ++c) {
-      const Eigen::Index r = order[c * order.size() / (4 * n_candidates)];  // top quarter, spread
-      const Vec3 p = P_part.row(r).transpose();
-      const Vec3 n = gmap::estimate_normal(P_part, p, 16, viewpoint);
-      gmap::ContactCandidate<double> cand;
-      cand.T_world_gripper = grasp_pose(p, n, across);
-      plans.push_back(gmap::plan_articulation(joint, s_target, cand.T_world_gripper, plan_options));
-      for (const auto& w : plans.back().waypoints)
-        if (w.phase != gmap::PlanPhase::approach) cand.motion.push_back(w.T_world_ee.isometry());
-      candidates.push_back(std::move(cand));
-      scores.push_back(leverage[std::size_t(r)]);
-    }
-    Eigen::VectorXi moving(Eigen::Index(sample.seg_label.size()));
-    for (Eigen::Index i = 0; i < moving.size(); ++i)
-      moving[i] = sample.seg_label[std::size_t(i)] == label;
-    const gmap::StaticScene<double> scene(sample.points, moving);
-    const gmap::Gripper<double> gripper;
-    gmap::SelectContactOptions<double> select_options;
-    select_options.approach_distance = plan_options.approach_distance;
-    const auto chosen = gmap::select_contact(candidates, scores, scene, gripper, select_options);
     std::printf(
         "[5] contacts: %zu candidates on %ld part points, FCL octree of the static points\n",
-        candidates.size(), long(P_part.rows()));
-    if (!chosen) {
+        result.candidates, long(result.part_points));
+    if (!result.found) {
       std::printf("    no collision-free contact: the command cannot be executed safely\n");
       return 2;
     }
-    const auto& plan = plans[*chosen];
-    const Vec3 p_contact = candidates[*chosen].T_world_gripper.translation();
-    const auto mode = gmap::push_or_pull(joint, s_target, P_part, p_contact, 16, viewpoint);
-    std::vector<Iso3> poses;
-    std::vector<double> times;
-    for (const auto& w : plan.waypoints)
-      poses.push_back(w.T_world_ee.isometry()), times.push_back(w.time);
-    gmap::PlanCheckOptions<double> check_options;
-    const auto check = gmap::check_plan(scene, gripper, poses, times, check_options);
-    std::printf("    chose candidate %zu (score %.3f) at (%.3f %.3f %.3f): %s (%.1f ms)\n", *chosen,
-                scores[*chosen], p_contact.x(), p_contact.y(), p_contact.z(),
-                mode == gmap::ContactMode::pull ? "pull" : "push", ms_since(t0));
+    const auto& plan = result.plan;
+    const auto& check = result.check;
+    const Vec3 p_contact = result.T_contact.translation();
+    std::printf("    chose candidate %zu (score %.3f) at (%.3f %.3f %.3f): %s (%.1f ms)\n",
+                result.chosen, result.score, p_contact.x(), p_contact.y(), p_contact.z(),
+                result.mode == gmap::ContactMode::pull ? "pull" : "push", ms_since(t0));
 
     // 6. The plan.
     std::printf(
@@ -363,7 +218,7 @@ int main(int argc, char** argv) {
       else
         C.row(i) << 170, 170, 170;
     }
-    const Vec3 a0 = joint.type == gmap::JointType::revolute ? joint.origin : c_part;
+    const Vec3 a0 = joint.type == gmap::JointType::revolute ? joint.origin : p_contact;
     for (Eigen::Index i = 0; i < n_axis; ++i) {
       const double t = (double(i) / double(n_axis - 1) - 0.5) * 2.0 * radius;
       P.row(sample.points.rows() + i) = (a0 + t * joint.axis).transpose();

@@ -1,0 +1,107 @@
+/// @file
+/// gmap::select_part: which perceived part a command names ("the left door", "drawer 2", "the
+/// top drawer"; the κ of eq. 9), from the parts' visible points.
+#pragma once
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "gmap/core/error.hpp"
+#include "gmap/kinematics/command.hpp"
+#include "gmap/pipeline/perception.hpp"
+
+namespace gmap {
+
+/// Options of select_part. The default axes are a camera's (x right, y down), so that "left" is
+/// as the robot sees the object.
+template <class Scalar>
+struct PartSelectionOptions {
+  using Vec3 = Eigen::Matrix<Scalar, 3, 1>;
+  Vec3 right = Vec3::UnitX();              ///< unit "right" direction in the cloud's frame
+  Vec3 down = Vec3::UnitY();               ///< unit "down" direction in the cloud's frame
+  Eigen::Index min_points = 50;            ///< parts with fewer visible points are not candidates
+  Scalar column_tolerance = Scalar(0.05);  ///< parts whose centroids are this close along
+                                           ///< `right` (metres) share a column for numbering
+};
+
+/// The index into perception.parts of the part `command` names.
+///
+/// Candidates are the parts with at least `min_points` points whose kind matches the command
+/// (door: a revolute joint, drawer: a prismatic one; "part" or no part: any). They are numbered
+/// column by column from the left, top to bottom within a column (by their centroids), which is
+/// what "door 2" counts; "left"/"right"/"top"/"bottom" take the extreme centroid; a command
+/// naming no number or side takes the first.
+/// @param[in] cloud       #P by 3 points
+/// @param[in] perception  labels and parts of the cloud (see validate_labels)
+/// @throws gmap::runtime_error when no visible part matches, or the number exceeds the matches
+/// @throws gmap::invalid_argument for a perception that does not fit the cloud
+template <class Scalar, class DerivedP>
+std::size_t select_part(const Eigen::MatrixBase<DerivedP>& cloud,
+                        const Perception<Scalar>& perception, const Command& command,
+                        const PartSelectionOptions<Scalar>& options = {}) {
+  using Vec3 = Eigen::Matrix<Scalar, 3, 1>;
+  constexpr const char* fn = "select_part";
+  if (cloud.cols() != 3)
+    detail::raise<invalid_argument>(fn, "cloud has ", cloud.cols(), " columns; pass #P by 3");
+  validate_labels(perception, cloud.rows(), fn);
+  const std::size_t n = perception.parts.size();
+  std::vector<Vec3> sum(n, Vec3::Zero());
+  std::vector<Eigen::Index> count(n, 0);
+  for (Eigen::Index i = 0; i < cloud.rows(); ++i)
+    if (const int l = perception.part_label[std::size_t(i)]; l > 0) {
+      sum[std::size_t(l - 1)] += cloud.row(i).transpose().template cast<Scalar>();
+      ++count[std::size_t(l - 1)];
+    }
+  struct Item {
+    std::size_t part;
+    Scalar x, y;  // centroid along right and down
+  };
+  std::vector<Item> items;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (count[k] < options.min_points) continue;
+    const JointType t = perception.parts[k].joint.type;
+    if (command.part.kind == PartKind::door && t != JointType::revolute) continue;
+    if (command.part.kind == PartKind::drawer && t != JointType::prismatic) continue;
+    const Vec3 c = sum[k] / Scalar(count[k]);
+    items.push_back({k, c.dot(options.right), c.dot(options.down)});
+  }
+  if (items.empty())
+    detail::raise<runtime_error>(fn, "no part with at least ", options.min_points,
+                                 " visible points matches the command (", n,
+                                 " parts perceived); look from another viewpoint or name another "
+                                 "kind of part");
+  std::stable_sort(items.begin(), items.end(), [&](const Item& a, const Item& b) {
+    if (std::abs(a.x - b.x) > options.column_tolerance) return a.x < b.x;
+    return a.y < b.y;
+  });
+  auto extreme = [&](auto key) {
+    return std::min_element(items.begin(), items.end(),
+                            [&](const Item& a, const Item& b) { return key(a) < key(b); })
+        ->part;
+  };
+  switch (command.part.side) {
+    case PartSide::left:
+      return extreme([](const Item& a) { return a.x; });
+    case PartSide::right:
+      return extreme([](const Item& a) { return -a.x; });
+    case PartSide::top:
+      return extreme([](const Item& a) { return a.y; });
+    case PartSide::bottom:
+      return extreme([](const Item& a) { return -a.y; });
+    default:
+      break;
+  }
+  if (command.part.index >= 1) {
+    if (std::size_t(command.part.index) > items.size())
+      detail::raise<runtime_error>(fn, "the command names part ", command.part.index, " but only ",
+                                   items.size(), " such parts are visible; use a number from 1 to ",
+                                   items.size());
+    return items[std::size_t(command.part.index) - 1].part;
+  }
+  return items.front().part;
+}
+
+}  // namespace gmap

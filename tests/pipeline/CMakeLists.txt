@@ -1,0 +1,10 @@
+# pipeline/ tests: part selection needs Eigen only; the pipeline itself needs FCL (gmap::collision).
+gmap_add_test(test_pipeline_part_selection part_selection.cpp)
+if(TARGET gmap::collision)
+  gmap_add_test(test_pipeline_pipeline pipeline.cpp LIBS gmap::collision)
+  # GCC 12 reports a false -Warray-bounds inside Eigen's SSE loads of fixed 3-vectors of float.
+  # FCL 0.7's libccd solver headers trip -Wmaybe-uninitialized for float.
+  target_compile_options(test_pipeline_pipeline PRIVATE -Wno-array-bounds -Wno-maybe-uninitialized)
+else()
+  message(STATUS "gmap: FCL not found; pipeline test skipped")
+endif()
