@@ -181,7 +181,9 @@ void BM_BlockForwardBackward_Gmap(benchmark::State& s) {
 // VM's drift (over 10% between runs minutes apart) cancels: every iteration times one forward
 // in evaluation mode (inference) and then one training-mode forward+backward, both with the one
 // cache an application would keep, and the counters are the medians of each over the run and
-// their ratio. Argument as for BM_BlockForwardBackward_Gmap.
+// their ratio. Argument as for BM_BlockForwardBackward_Gmap. `ratio` divides by the inference
+// forward (the stricter reading of the target); `ratio_train` divides by the training forward
+// that the forward+backward itself runs (PyTorch's "backward ≈ 2× forward" reading).
 void BM_BlockBackwardRatio_Gmap(benchmark::State& s) {
   using clock = std::chrono::steady_clock;
   gmap::nn::TransformerBlock<float> block(384, 6, 4.0);
@@ -190,27 +192,30 @@ void BM_BlockBackwardRatio_Gmap(benchmark::State& s) {
   decltype(block)::Cache cache;
   if (s.range(0) == 0) cache.keep_for_backward(false);
   s.SetLabel(s.range(0) ? "train, keep P" : "train, recompute P");
-  std::vector<double> forward_ms, both_ms;
+  std::vector<double> forward_ms, train_forward_ms, both_ms;
   for (auto _ : s) {
     block.train(false);
     const auto t0 = clock::now();
     benchmark::DoNotOptimize(block.forward(x, cache).data());
     const auto t1 = clock::now();
     block.train();
-    block.forward(x, cache);
+    benchmark::DoNotOptimize(block.forward(x, cache).data());
+    const auto t_mid = clock::now();
     benchmark::DoNotOptimize(block.backward(dy, cache).data());
     const auto t2 = clock::now();
     forward_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+    train_forward_ms.push_back(std::chrono::duration<double, std::milli>(t_mid - t1).count());
     both_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
   }
   const auto median = [](std::vector<double> v) {
     std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
     return v[v.size() / 2];
   };
-  const double f = median(forward_ms), fb = median(both_ms);
+  const double f = median(forward_ms), ft = median(train_forward_ms), fb = median(both_ms);
   s.counters["forward_ms"] = f;
   s.counters["fwd_bwd_ms"] = fb;
   s.counters["ratio"] = fb / f;
+  s.counters["ratio_train"] = fb / ft;
 }
 void BM_BlockForwardBackward_Torch(benchmark::State& s) {
   TorchBlock block(384, 6);
