@@ -1,3 +1,5 @@
 gmap_add_test(test_core_error error.cpp)
 gmap_add_test(test_core_tolerance tolerance.cpp)
 gmap_add_test(test_core_parallel parallel.cpp)
+gmap_add_test(test_core_umbrella umbrella.cpp)
+target_compile_definitions(test_core_umbrella PRIVATE GMAP_PROJECT_VERSION="${PROJECT_VERSION}")
