@@ -1,6 +1,9 @@
 // Mlp, TransformerBlock and TransformerEncoder (the composed transformer layers).
 #include <gtest/gtest.h>
 
+#include <array>
+#include <string>
+
 #include "gmap/nn/mlp.hpp"
 #include "gmap/nn/transformer_block.hpp"
 #include "gmap/nn/transformer_encoder.hpp"
@@ -38,6 +41,38 @@ TEST(Mlp, ForwardIsFc2GeluFc1AndGradientCheck) {
   gmap::test_nn::copy_parameters(ref, mlp);
   gmap::test_nn::expect_gradients_match(ref, x, fwd, 3);
   gmap::test_nn::expect_gradients_match(mlp, x, fwd, 3);
+}
+
+// The float backward of backend::Cpu (in the native build: the AVX-512 products and GELU) against
+// the double Reference, on a small shape and on one above the threading threshold, with a
+// tolerance tight enough that a 0.1% error in GELU's derivative fails (checked by mutation): 64
+// float ulps of the largest gradient entry (the measured error is under 8).
+TEST(Mlp, FloatCpuBackwardMatchesDoubleReferenceTightly) {
+  for (const auto [n, in, hidden] : {std::array<int, 3>{30, 24, 40}, {200, 96, 384}}) {
+    nn::Mlp<float, Cpu> f(in, hidden);
+    nn::Mlp<double, Reference> d(in, hidden);
+    gmap::test_nn::randomize(d, 21, -0.2, 0.2);
+    gmap::test_nn::copy_parameters(f, d);
+    const Md x = random_matrix(n, in, 22), dy = random_matrix(n, in, 23);
+    nn::Mlp<float, Cpu>::Cache cf;
+    nn::Mlp<double, Reference>::Cache cd;
+    f.forward(x.cast<float>().eval(), cf);
+    d.forward(x, cd);
+    f.zero_grad();
+    d.zero_grad();
+    const Md dxf = f.backward(dy.cast<float>().eval(), cf).cast<double>();
+    const Md dxd = d.backward(dy, cd);
+    auto close = [](const Md& a, const Md& b, const std::string& what) {
+      const double tol = 64 * gmap::tol<float>::eps() * b.cwiseAbs().maxCoeff();
+      const auto r = gmap::testing::allclose(a, b, tol, 0);
+      EXPECT_TRUE(r.ok) << what << "\n" << r.report;
+    };
+    close(dxf, dxd, "dx, n = " + std::to_string(n));
+    auto pf = f.parameters();
+    auto pd = d.parameters();
+    for (std::size_t i = 0; i < pf.size(); ++i)
+      close(Md(pf[i].grad.cast<double>()), Md(pd[i].grad), pf[i].name);
+  }
 }
 
 // The residual form TransformerBlock uses (fused into fc2's store on backend::Cpu with AVX-512,
