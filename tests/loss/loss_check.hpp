@@ -1,5 +1,5 @@
 // Shared helpers of the loss/ tests: seeded random matrices, the typed-test scalar list, the
-// finite-difference check of a *_backward in double and the error-message check.
+// finite-difference check of a *_backward in double and the error-message check (error_check.hpp).
 #pragma once
 
 #include <gtest/gtest.h>
@@ -7,6 +7,7 @@
 #include <random>
 #include <string>
 
+#include "error_check.hpp"
 #include "gmap/backend/backend.hpp"
 #include "gmap/core/error.hpp"
 #include "gmap/core/tolerance.hpp"
@@ -39,18 +40,6 @@ void expect_gradient(F&& loss, Md& x, const Md& g, const std::string& what) {
   EXPECT_TRUE(r.ok) << what << " analytic vs central differences\n" << r.report;
 }
 
-/// Runs `f`, expects gmap::invalid_argument whose message starts with "[gmap] <fn>:" and
-/// contains `part`.
-template <class F>
-void expect_error(F&& f, const std::string& fn, const std::string& part) {
-  try {
-    f();
-    ADD_FAILURE() << "no exception; expected one from " << fn << " mentioning '" << part << "'";
-  } catch (const invalid_argument& e) {
-    const std::string m = e.what();
-    EXPECT_EQ(m.rfind("[gmap] " + fn + ":", 0), 0u) << m;
-    EXPECT_NE(m.find(part), std::string::npos) << m;
-  }
-}
+using gmap::test::expect_error;
 
 }  // namespace gmap::test_loss

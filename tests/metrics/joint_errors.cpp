@@ -15,6 +15,8 @@
 #include <string>
 #include <vector>
 
+#include "error_check.hpp"
+
 template class gmap::metrics::RunningMean<float>;  // compile every member (STYLE R10)
 template class gmap::metrics::RunningMean<double>;
 template class gmap::metrics::JointErrorStats<float>;
@@ -97,18 +99,7 @@ long double brute_line_line(const Vec3l& p, const Vec3l& a_in, const Vec3l& q, c
   return best;
 }
 
-// The message of a gmap::invalid_argument thrown by f must start with "[gmap] <function>: ".
-template <class F>
-void expect_message(F&& f, const std::string& function, const std::string& needle) {
-  try {
-    f();
-    ADD_FAILURE() << "no throw; expected " << function << ": " << needle;
-  } catch (const gmap::invalid_argument& e) {
-    const std::string what = e.what();
-    EXPECT_EQ(what.rfind("[gmap] " + function + ": ", 0), 0u) << what;
-    EXPECT_NE(what.find(needle), std::string::npos) << what;
-  }
-}
+using gmap::test::expect_error;
 
 // Degrees tolerance for an angle computed from vectors rounded to S: 16 ulps of S in radians
 // (two input roundings, the scaling, the cross product and atan2 each cost about one ulp) plus
@@ -377,8 +368,8 @@ TYPED_TEST(JointErrorsTest, RunningMeanAgainstLongDouble) {
   all.reset();
   EXPECT_EQ(all.count(), 0);
   EXPECT_TRUE(std::isnan(all.mean()));
-  expect_message([&] { all.add(std::numeric_limits<S>::quiet_NaN()); }, "RunningMean::add",
-                 "NaN or infinite");
+  expect_error([&] { all.add(std::numeric_limits<S>::quiet_NaN()); }, "RunningMean::add",
+               "NaN or infinite");
   EXPECT_EQ(all.count(), 0);
 }
 
@@ -447,17 +438,17 @@ TYPED_TEST(JointErrorsTest, JointErrorStatsOverATestSet) {
   m::JointErrorSample<S> bad;
   bad.orientation_deg = S(1);
   bad.state = std::numeric_limits<S>::quiet_NaN();
-  expect_message([&] { stats.add(bad); }, "JointErrorStats::add", "state = nan");
+  expect_error([&] { stats.add(bad); }, "JointErrorStats::add", "state = nan");
   EXPECT_EQ(stats.count(), 0);
   EXPECT_EQ(stats.orientation_deg.count(), 0);
   bad.state = S(-0.1);
-  expect_message([&] { stats.add(bad); }, "JointErrorStats::add", "negative");
+  expect_error([&] { stats.add(bad); }, "JointErrorStats::add", "negative");
   bad.state.reset();
   bad.orientation_deg = S(181);
-  expect_message([&] { stats.add(bad); }, "JointErrorStats::add", "above 180");
+  expect_error([&] { stats.add(bad); }, "JointErrorStats::add", "above 180");
   bad.orientation_deg.reset();
   bad.position = std::numeric_limits<S>::infinity();
-  expect_message([&] { stats.add(bad); }, "JointErrorStats::add", "position = inf");
+  expect_error([&] { stats.add(bad); }, "JointErrorStats::add", "position = inf");
   EXPECT_EQ(stats.count(), 0);
 }
 
@@ -467,47 +458,44 @@ TYPED_TEST(JointErrorsTest, ErrorMessages) {
   namespace m = gmap::metrics;
   const V x = V::UnitX(), zero = V::Zero();
   const S nan = std::numeric_limits<S>::quiet_NaN(), inf = std::numeric_limits<S>::infinity();
-  expect_message([&] { m::axis_angle_error_deg(zero, x); }, "axis_angle_error_deg",
-                 "o_pred is the zero vector");
-  expect_message([&] { m::axis_angle_error_deg(x, zero); }, "axis_angle_error_deg",
-                 "o_true is the zero vector");
-  expect_message([&] { m::axis_angle_error_deg(V(S(1), nan, S(0)), x); }, "axis_angle_error_deg",
-                 "o_pred(1) = nan is NaN or infinite");
-  expect_message([&] { m::axis_angle_error_deg(x, V(S(0), S(0), inf)); }, "axis_angle_error_deg",
-                 "o_true(2)");
+  expect_error([&] { m::axis_angle_error_deg(zero, x); }, "axis_angle_error_deg",
+               "o_pred is the zero vector");
+  expect_error([&] { m::axis_angle_error_deg(x, zero); }, "axis_angle_error_deg",
+               "o_true is the zero vector");
+  expect_error([&] { m::axis_angle_error_deg(V(S(1), nan, S(0)), x); }, "axis_angle_error_deg",
+               "o_pred(1) = nan is NaN or infinite");
+  expect_error([&] { m::axis_angle_error_deg(x, V(S(0), S(0), inf)); }, "axis_angle_error_deg",
+               "o_true(2)");
   const Eigen::Matrix<S, Eigen::Dynamic, 1> two = Eigen::Matrix<S, Eigen::Dynamic, 1>::Ones(2);
-  expect_message([&] { m::axis_angle_error_deg(two, x); }, "axis_angle_error_deg",
-                 "pass a 3-vector");
-  expect_message([&] { m::axis_position_error(x, x, zero); }, "axis_position_error",
-                 "o_true is the zero vector");
-  expect_message([&] { m::axis_position_error(V(nan, S(0), S(0)), x, x); }, "axis_position_error",
-                 "u_pred(0)");
-  expect_message([&] { m::axis_position_error(x, V(S(0), inf, S(0)), x); }, "axis_position_error",
-                 "u_true(1)");
-  expect_message([&] { m::axis_line_distance(x, zero, x, x); }, "axis_line_distance",
-                 "o_pred is the zero vector");
-  expect_message([&] { m::axis_line_distance(x, x, x, zero); }, "axis_line_distance",
-                 "o_true is the zero vector");
-  expect_message([&] { m::axis_line_distance(x, x, two, x); }, "axis_line_distance",
-                 "u_true is 2x1");
-  expect_message([&] { m::state_error(nan, S(0)); }, "state_error", "s_pred");
-  expect_message([&] { m::state_error(S(0), inf); }, "state_error", "s_true");
-  expect_message([&] { m::state_error(S(0), S(1), S(0)); }, "state_error", "range L > 0");
-  expect_message([&] { m::state_error(S(0), S(1), nan); }, "state_error", "range");
-  expect_message([&] { m::revolute_state_error_deg(S(0), S(1), S(-1)); },
-                 "revolute_state_error_deg", "range");
+  expect_error([&] { m::axis_angle_error_deg(two, x); }, "axis_angle_error_deg", "pass a 3-vector");
+  expect_error([&] { m::axis_position_error(x, x, zero); }, "axis_position_error",
+               "o_true is the zero vector");
+  expect_error([&] { m::axis_position_error(V(nan, S(0), S(0)), x, x); }, "axis_position_error",
+               "u_pred(0)");
+  expect_error([&] { m::axis_position_error(x, V(S(0), inf, S(0)), x); }, "axis_position_error",
+               "u_true(1)");
+  expect_error([&] { m::axis_line_distance(x, zero, x, x); }, "axis_line_distance",
+               "o_pred is the zero vector");
+  expect_error([&] { m::axis_line_distance(x, x, x, zero); }, "axis_line_distance",
+               "o_true is the zero vector");
+  expect_error([&] { m::axis_line_distance(x, x, two, x); }, "axis_line_distance", "u_true is 2x1");
+  expect_error([&] { m::state_error(nan, S(0)); }, "state_error", "s_pred");
+  expect_error([&] { m::state_error(S(0), inf); }, "state_error", "s_true");
+  expect_error([&] { m::state_error(S(0), S(1), S(0)); }, "state_error", "range L > 0");
+  expect_error([&] { m::state_error(S(0), S(1), nan); }, "state_error", "range");
+  expect_error([&] { m::revolute_state_error_deg(S(0), S(1), S(-1)); }, "revolute_state_error_deg",
+               "range");
   Eigen::VectorXi t3(3), t2(2), bad(3);
   t3 << 0, 1, 1;
   t2 << 0, 1;
   bad << 0, 2, 1;
-  expect_message([&] { m::joint_type_accuracy<S>(t3, t2); }, "joint_type_accuracy",
-                 "one predicted");
-  expect_message([&] { m::joint_type_accuracy<S>(bad, t3); }, "joint_type_accuracy",
-                 "rho_pred(1) = 2");
-  expect_message([&] { m::joint_type_accuracy<S>(t3, bad); }, "joint_type_accuracy",
-                 "rho_true(1) = 2");
+  expect_error([&] { m::joint_type_accuracy<S>(t3, t2); }, "joint_type_accuracy", "one predicted");
+  expect_error([&] { m::joint_type_accuracy<S>(bad, t3); }, "joint_type_accuracy",
+               "rho_pred(1) = 2");
+  expect_error([&] { m::joint_type_accuracy<S>(t3, bad); }, "joint_type_accuracy",
+               "rho_true(1) = 2");
   const Eigen::MatrixXi mat = Eigen::MatrixXi::Zero(2, 2);
-  expect_message([&] { m::joint_type_accuracy<S>(mat, mat); }, "joint_type_accuracy", "#S vector");
+  expect_error([&] { m::joint_type_accuracy<S>(mat, mat); }, "joint_type_accuracy", "#S vector");
   EXPECT_THROW(m::axis_angle_error_deg(zero, x), std::invalid_argument);
 }
 

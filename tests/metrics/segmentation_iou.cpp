@@ -16,6 +16,8 @@
 #include <string>
 #include <vector>
 
+#include "error_check.hpp"
+
 template class gmap::metrics::SegmentationIoUStats<float>;  // compile every member (STYLE R10)
 template class gmap::metrics::SegmentationIoUStats<double>;
 
@@ -82,18 +84,7 @@ void random_labels(std::mt19937& rng, int N, int K, Labels& pred, Labels& truth)
   }
 }
 
-// The message of a gmap::invalid_argument thrown by f must start with "[gmap] <function>: ".
-template <class F>
-void expect_message(F&& f, const std::string& function, const std::string& needle) {
-  try {
-    f();
-    ADD_FAILURE() << "no throw; expected " << function << ": " << needle;
-  } catch (const gmap::invalid_argument& e) {
-    const std::string what = e.what();
-    EXPECT_EQ(what.rfind("[gmap] " + function + ": ", 0), 0u) << what;
-    EXPECT_NE(what.find(needle), std::string::npos) << what;
-  }
-}
+using gmap::test::expect_error;
 
 TYPED_TEST(SegmentationIoUTest, HandExample) {
   using S = TypeParam;
@@ -337,30 +328,30 @@ TYPED_TEST(SegmentationIoUTest, ErrorMessages) {
   using S = TypeParam;
   using gmap::metrics::segmentation_iou;
   const Eigen::VectorXi a = to_eigen({0, 1, 2}), b = to_eigen({0, 1});
-  expect_message([&] { segmentation_iou<S>(a, b, 3); }, "segmentation_iou", "one predicted");
-  expect_message([&] { segmentation_iou<S>(a, a, 2); }, "segmentation_iou", "truth(2) = 2");
-  expect_message(
+  expect_error([&] { segmentation_iou<S>(a, b, 3); }, "segmentation_iou", "one predicted");
+  expect_error([&] { segmentation_iou<S>(a, a, 2); }, "segmentation_iou", "truth(2) = 2");
+  expect_error(
       [&] {
         segmentation_iou<S>(a, to_eigen({0, 1, 0}), 2);
       },
       "segmentation_iou", "pred(2) = 2");
-  expect_message([&] { segmentation_iou<S>(a, a, 0); }, "segmentation_iou", "K >= 1");
-  expect_message([&] { segmentation_iou<S>(a, a, -3); }, "segmentation_iou", "K = -3");
+  expect_error([&] { segmentation_iou<S>(a, a, 0); }, "segmentation_iou", "K >= 1");
+  expect_error([&] { segmentation_iou<S>(a, a, -3); }, "segmentation_iou", "K = -3");
   const Eigen::MatrixXi m = Eigen::MatrixXi::Zero(2, 3);
-  expect_message([&] { segmentation_iou<S>(m, m, 2); }, "segmentation_iou", "#N label vector");
-  expect_message([&] { gmap::metrics::mean_segmentation_iou<S>(a, b, 3); }, "segmentation_iou",
-                 "one predicted");
-  expect_message([&] { gmap::metrics::binary_accuracy<S>(a, a); }, "binary_accuracy", "K = 2");
-  expect_message([&] { gmap::metrics::binary_accuracy<S>(b, a); }, "binary_accuracy",
-                 "one predicted");
-  expect_message([] { gmap::metrics::SegmentationIoUStats<S> st(0); }, "SegmentationIoUStats",
-                 "K >= 1");
+  expect_error([&] { segmentation_iou<S>(m, m, 2); }, "segmentation_iou", "#N label vector");
+  expect_error([&] { gmap::metrics::mean_segmentation_iou<S>(a, b, 3); }, "segmentation_iou",
+               "one predicted");
+  expect_error([&] { gmap::metrics::binary_accuracy<S>(a, a); }, "binary_accuracy", "K = 2");
+  expect_error([&] { gmap::metrics::binary_accuracy<S>(b, a); }, "binary_accuracy",
+               "one predicted");
+  expect_error([] { gmap::metrics::SegmentationIoUStats<S> st(0); }, "SegmentationIoUStats",
+               "K >= 1");
   gmap::metrics::SegmentationIoUStats<S> st(2);
-  expect_message([&] { st.add(a, a); }, "SegmentationIoUStats::add", ">= K = 2");
+  expect_error([&] { st.add(a, a); }, "SegmentationIoUStats::add", ">= K = 2");
   EXPECT_EQ(st.num_samples(), 0);  // unchanged after a throw
   EXPECT_EQ(st.num_points(), 0);
   gmap::metrics::SegmentationIoUStats<S> other(3);
-  expect_message([&] { st.merge(other); }, "SegmentationIoUStats::merge", "same K");
+  expect_error([&] { st.merge(other); }, "SegmentationIoUStats::merge", "same K");
   // Errors derive from the std type.
   EXPECT_THROW(segmentation_iou<S>(a, b, 3), std::invalid_argument);
 }

@@ -9,6 +9,7 @@
 
 #include <Eigen/Geometry>
 
+#include "error_check.hpp"
 #include "gmap/scene/forward_kinematics.hpp"
 #include "gmap/scene/joint_ground_truth.hpp"
 #include "gmap/scene/mesh_sampling.hpp"
@@ -178,14 +179,7 @@ TEST(PipelineTest, ThePlanFollowsThePerceivedAxisNotTheTrueOne) {
 TEST(PipelineTest, BadInputGetsClearErrors) {
   const World<double> w(gmap::scene::Category::storage_furniture, 7, 2000);
   auto expect_error = [](auto&& f, const std::string& part) {
-    try {
-      f();
-      ADD_FAILURE() << "no error; expected one mentioning '" << part << "'";
-    } catch (const gmap::invalid_argument& e) {
-      const std::string m = e.what();
-      EXPECT_EQ(m.rfind("[gmap] Pipeline::run:", 0), 0u) << m;
-      EXPECT_NE(m.find(part), std::string::npos) << m;
-    }
+    gmap::test::expect_error(f, "Pipeline::run", part);
   };
   gmap::Perception<double> short_labels = w.truth;
   short_labels.part_label.pop_back();
