@@ -12,10 +12,7 @@
 
 namespace {
 
-using gmap::test_loss::expect_error;
-using gmap::test_loss::expect_gradient;
-using gmap::test_loss::Md;
-using gmap::test_loss::uniform;
+using namespace gmap::test_loss;  // uniform, Md, expect_gradient, expect_error
 namespace loss = gmap::loss;
 using loss::RotationDistance;
 
