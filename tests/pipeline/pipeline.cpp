@@ -203,6 +203,17 @@ TEST(PipelineTest, BadInputGetsClearErrors) {
   gmap::Pipeline<double, FixedPerception<double>, Short> p4(FixedPerception<double>{w.truth});
   expect_error([&] { p4.run(w.cloud, cmd); }, "returned 1 scores");
   EXPECT_THROW(p3.run(w.cloud, gmap::Command::parse("open door 9")), gmap::runtime_error);
+  // The only visible part has two points, admitted by a lowered threshold: no normal can be
+  // estimated.
+  gmap::Perception<double> tiny = w.truth;
+  int kept = 0;
+  for (auto& l : tiny.part_label)
+    if (l != 1 || kept++ >= 2) l = 0;
+  gmap::Pipeline<double, FixedPerception<double>> p5(FixedPerception<double>{tiny});
+  p5.options().selection.min_points = 1;
+  gmap::test::expect_error<gmap::runtime_error>(
+      [&] { p5.run(w.cloud, gmap::Command::parse("open part 1")); }, "Pipeline::run",
+      "has 2 points");
 }
 
 }  // namespace

@@ -53,15 +53,15 @@ struct PipelineOptions {
 template <class Scalar>
 struct PipelineResult {
   using Iso3 = Eigen::Transform<Scalar, 3, Eigen::Isometry>;
-  Perception<Scalar> perception;         ///< what the perception policy returned (axes normalized)
-  std::size_t part = 0;                  ///< index into perception.parts of the commanded part
-  Joint<Scalar> joint;                   ///< its joint
-  Scalar s_target = Scalar(0);           ///< the commanded state s'
-  Eigen::Index part_points = 0;          ///< points of the part
-  std::size_t candidates = 0;            ///< contacts tried
-  bool found = false;                    ///< a collision-free contact was found
-  std::size_t chosen = 0;                ///< which candidate (in decreasing-score order of trying)
-  Scalar score = Scalar(0);              ///< its score
+  Perception<Scalar> perception;  ///< what the perception policy returned (axes normalized)
+  std::size_t part = 0;           ///< index into perception.parts of the commanded part
+  Joint<Scalar> joint;            ///< its joint
+  Scalar s_target = Scalar(0);    ///< the commanded state s'
+  Eigen::Index part_points = 0;   ///< points of the part
+  std::size_t candidates = 0;     ///< contacts tried
+  bool found = false;             ///< a collision-free contact was found
+  std::size_t chosen = 0;    ///< index of the chosen candidate (candidates run from the best score)
+  Scalar score = Scalar(0);  ///< its score
   Iso3 T_contact = Iso3::Identity();     ///< gripper pose at the contact
   ContactMode mode = ContactMode::pull;  ///< push or pull at the contact
   Plan<Scalar> plan;                     ///< approach, articulate, retreat
@@ -101,7 +101,8 @@ class Pipeline {
   /// @param[in] command  the parsed command (Command::parse)
   /// @throws gmap::invalid_argument for a bad cloud, a perception that does not fit it (see
   ///         validate) or scores that are not one finite value per part point
-  /// @throws gmap::runtime_error when no visible part matches the command (select_part)
+  /// @throws gmap::runtime_error when no visible part matches the command (select_part) or the
+  ///         part has fewer than 3 points
   PipelineResult<Scalar> run(const PointCloud<Scalar>& cloud, const Command& command) {
     constexpr const char* fn = "Pipeline::run";
     if (cloud.rows() < 1) detail::raise<invalid_argument>(fn, "empty cloud; pass #P ≥ 1 points");
@@ -128,6 +129,10 @@ class Pipeline {
     for (Eigen::Index i = 0; i < cloud.rows(); ++i)
       moving[i] = r.perception.part_label[std::size_t(i)] == label;
     r.part_points = moving.sum();
+    if (r.part_points < 3)
+      detail::raise<runtime_error>(fn, "the commanded part has ", r.part_points,
+                                   " points; a contact normal needs at least 3 (raise "
+                                   "options().selection.min_points or look closer)");
     PointCloud<Scalar> part(r.part_points, 3);
     for (Eigen::Index i = 0, k = 0; i < cloud.rows(); ++i)
       if (moving[i]) part.row(k++) = cloud.row(i);
