@@ -44,6 +44,10 @@ void randomize(Layer& l, unsigned seed) {
     for (Eigen::Index i = 0; i < p.value.size(); ++i) p.value.data()[i] = var ? 1.0f : u(rng);
   }
 }
+double median(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
 torch::Tensor to_torch(const M& m) {
   return torch::from_blob(const_cast<float*>(m.data()), {m.rows(), m.cols()}).clone();
 }
@@ -207,15 +211,66 @@ void BM_BlockBackwardRatio_Gmap(benchmark::State& s) {
     train_forward_ms.push_back(std::chrono::duration<double, std::milli>(t_mid - t1).count());
     both_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
   }
-  const auto median = [](std::vector<double> v) {
-    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-    return v[v.size() / 2];
-  };
   const double f = median(forward_ms), ft = median(train_forward_ms), fb = median(both_ms);
   s.counters["forward_ms"] = f;
   s.counters["fwd_bwd_ms"] = fb;
   s.counters["ratio"] = fb / f;
   s.counters["ratio_train"] = fb / ft;
+}
+// The issue's first two targets in their relative form ("attention >= 85% and the block >= 80%
+// of the GEMM ceiling"), measured so that the VM's phases cancel. Every iteration times
+// OpenBLAS's 1024^3 SGEMM through libtorch (the ceiling the issue names, tuned as in README.md),
+// then gmap's 1024^3 GEMM (backend::Cpu::gemm), gmap's attention forward (T=512, C=384, 6 heads)
+// and gmap's ViT-S block forward. The counters are the medians of each over the run, the two
+// ceilings' GFLOP/s, and each layer's rate as a fraction of each ceiling in the same iterations.
+// Run it with OMP_WAIT_POLICY=PASSIVE (README.md): by default OpenBLAS's OpenMP threads keep
+// spinning after each call and halve the speed of the gmap call that follows them.
+void BM_TargetsVsCeiling_Gmap(benchmark::State& s) {
+  using clock = std::chrono::steady_clock;
+  gmap::nn::MultiHeadAttention<float> mha(384, 6);
+  randomize(mha, 1);
+  gmap::nn::TransformerBlock<float> block(384, 6, 4.0);
+  randomize(block, 3);
+  const M xa = random(512, 384, 2), xb = random(512, 384, 4);
+  decltype(mha)::Cache attention_cache;
+  decltype(block)::Cache block_cache;
+  const M a = random(1024, 1024, 8), b = random(1024, 1024, 9);
+  M c(1024, 1024);
+  auto ta = to_torch(a), tb = to_torch(b), tc = torch::empty({1024, 1024});
+  std::vector<double> blas_ms, gemm_ms, attention_ms, block_ms;
+  const auto since = [](clock::time_point t0, clock::time_point t1) {
+    return std::chrono::duration<double, std::milli>(t1 - t0).count();
+  };
+  for (auto _ : s) {
+    const auto t0 = clock::now();
+    torch::mm_out(tc, ta, tb);
+    benchmark::DoNotOptimize(tc.data_ptr());
+    const auto t1 = clock::now();
+    gmap::backend::Cpu::gemm(a, false, b, false, 1.0f, 0.0f, c);
+    benchmark::DoNotOptimize(c.data());
+    const auto t3 = clock::now();
+    benchmark::DoNotOptimize(mha.forward(xa, attention_cache).data());
+    const auto t4 = clock::now();
+    benchmark::DoNotOptimize(block.forward(xb, block_cache).data());
+    const auto t5 = clock::now();
+    blas_ms.push_back(since(t0, t1));
+    gemm_ms.push_back(since(t1, t3));
+    attention_ms.push_back(since(t3, t4));
+    block_ms.push_back(since(t4, t5));
+  }
+  const auto rate = [](double flops, double ms) { return flops / ms * 1e-6; };  // GFLOP/s
+  const double gemm_flops = 2.0 * 1024 * 1024 * 1024;
+  const double blas = rate(gemm_flops, median(blas_ms)), gemm = rate(gemm_flops, median(gemm_ms));
+  const double at_ms = median(attention_ms), bl_ms = median(block_ms);
+  const double at = rate(attention_flops(512, 384), at_ms), bl = rate(block_flops(512, 384), bl_ms);
+  s.counters["openblas_GFLOPs"] = blas;
+  s.counters["gmap_gemm_GFLOPs"] = gemm;
+  s.counters["attention_ms"] = at_ms;
+  s.counters["block_ms"] = bl_ms;
+  s.counters["attention_of_openblas"] = at / blas;
+  s.counters["block_of_openblas"] = bl / blas;
+  s.counters["attention_of_gmap_gemm"] = at / gemm;
+  s.counters["block_of_gmap_gemm"] = bl / gemm;
 }
 void BM_BlockForwardBackward_Torch(benchmark::State& s) {
   TorchBlock block(384, 6);
@@ -296,6 +351,7 @@ BENCHMARK(BM_BlockBackwardRatio_Gmap)
     ->Arg(1)
     ->MinWarmUpTime(0.5)
     ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TargetsVsCeiling_Gmap)->MinWarmUpTime(1.0)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_MiniPointNet_Gmap)->MinWarmUpTime(2.0)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_MiniPointNet_Torch)->MinWarmUpTime(2.0)->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();
