@@ -20,7 +20,9 @@ enum class ChamferNorm {
   euclidean,  ///< ‖p − q‖ (the "L1" variant: less dominated by outliers)
 };
 
-namespace detail_chamfer {
+}  // namespace gmap::loss
+
+namespace gmap::detail::loss_chamfer {
 template <class DP, class DQ>
 typename DP::Scalar sq_dist(const Eigen::MatrixBase<DP>& P, Eigen::Index i,
                             const Eigen::MatrixBase<DQ>& Q, Eigen::Index j) {
@@ -65,7 +67,9 @@ Eigen::Index check(const char* fn, const Eigen::MatrixBase<DP>& P, Eigen::Index 
   gmap::detail::check_loss_finite(fn, "Q", Q);
   return groups;
 }
-}  // namespace detail_chamfer
+}  // namespace gmap::detail::loss_chamfer
+
+namespace gmap::loss {
 
 /// Chamfer distance between G predicted groups of k points and G true groups of m points,
 /// averaged over the groups:
@@ -83,18 +87,18 @@ typename DP::Scalar chamfer_distance(const Eigen::MatrixBase<DP>& P, Eigen::Inde
                                      ChamferNorm norm = ChamferNorm::squared) {
   using Scalar = typename DP::Scalar;
   using std::sqrt;
-  const Eigen::Index groups = detail_chamfer::check("chamfer_distance", P, k, Q, m);
+  const Eigen::Index groups = detail::loss_chamfer::check("chamfer_distance", P, k, Q, m);
   auto delta = [&](Scalar d2) { return norm == ChamferNorm::squared ? d2 : Scalar(sqrt(d2)); };
   Scalar total(0);
   Scalar d2;
   for (Eigen::Index g = 0; g < groups; ++g) {
     Scalar a(0), b(0);
     for (Eigen::Index i = g * k; i < (g + 1) * k; ++i) {
-      detail_chamfer::nearest(P, i, Q, g * m, m, d2);
+      detail::loss_chamfer::nearest(P, i, Q, g * m, m, d2);
       a += delta(d2);
     }
     for (Eigen::Index j = g * m; j < (g + 1) * m; ++j) {
-      detail_chamfer::nearest(Q, j, P, g * k, k, d2);
+      detail::loss_chamfer::nearest(Q, j, P, g * k, k, d2);
       b += delta(d2);
     }
     total += a / Scalar(k) + b / Scalar(m);
@@ -114,7 +118,7 @@ void chamfer_distance_backward(const Eigen::MatrixBase<DP>& P, Eigen::Index k,
   using Scalar = typename DP::Scalar;
   using std::sqrt;
   constexpr const char* fn = "chamfer_distance_backward";
-  const Eigen::Index groups = detail_chamfer::check(fn, P, k, Q, m);
+  const Eigen::Index groups = detail::loss_chamfer::check(fn, P, k, Q, m);
   detail::prepare_loss_gradient(fn, "dP", dP, P.rows(), 3);
   // ∂δ/∂p for the pair (p = P_i, q = Q_j), times w
   auto add = [&](Eigen::Index i, Eigen::Index j, Scalar d2, Scalar w) {
@@ -133,11 +137,11 @@ void chamfer_distance_backward(const Eigen::MatrixBase<DP>& P, Eigen::Index k,
   for (Eigen::Index g = 0; g < groups; ++g) {
     // forward was: L_g = (1/k) Σ_p δ(p, nn_Q(p)) + (1/m) Σ_q δ(nn_P(q), q)
     for (Eigen::Index i = g * k; i < (g + 1) * k; ++i) {
-      const Eigen::Index j = detail_chamfer::nearest(P, i, Q, g * m, m, d2);
+      const Eigen::Index j = detail::loss_chamfer::nearest(P, i, Q, g * m, m, d2);
       add(i, j, d2, scale / Scalar(k));
     }
     for (Eigen::Index j = g * m; j < (g + 1) * m; ++j) {
-      const Eigen::Index i = detail_chamfer::nearest(Q, j, P, g * k, k, d2);
+      const Eigen::Index i = detail::loss_chamfer::nearest(Q, j, P, g * k, k, d2);
       add(i, j, d2, scale / Scalar(m));
     }
   }

@@ -73,7 +73,9 @@ void binary_cross_entropy_with_logits_backward(const Eigen::MatrixBase<DerivedZ>
   }
 }
 
-namespace detail_ce {
+}  // namespace gmap::loss
+
+namespace gmap::detail::loss_ce {
 /// Checks the arguments of cross_entropy[_backward] and returns the number of labelled rows.
 template <class DerivedZ, class DerivedY>
 Eigen::Index check(const char* fn, const Eigen::MatrixBase<DerivedZ>& z,
@@ -110,7 +112,9 @@ typename Derived::Scalar log_sum_exp_row(const Eigen::MatrixBase<Derived>& z, Ei
   for (Eigen::Index k = 0; k < z.cols(); ++k) s += exp(z(i, k) - mx);
   return mx + log(s);
 }
-}  // namespace detail_ce
+}  // namespace gmap::detail::loss_ce
+
+namespace gmap::loss {
 
 /// Mean softmax cross-entropy over the labelled rows (eq. 8's L_ce for part segmentation):
 ///   L = (1/M) Σ_{i: y_i ≥ 0} [log Σ_k exp(z_ik) − z_{i,y_i}],   M = #{i : y_i ≥ 0}.
@@ -122,13 +126,13 @@ template <class DerivedZ, class DerivedY>
 typename DerivedZ::Scalar cross_entropy(const Eigen::MatrixBase<DerivedZ>& z,
                                         const Eigen::MatrixBase<DerivedY>& y) {
   using Scalar = typename DerivedZ::Scalar;
-  const Eigen::Index m = detail_ce::check("cross_entropy", z, y);
+  const Eigen::Index m = detail::loss_ce::check("cross_entropy", z, y);
   if (m == 0) return Scalar(0);
   Scalar sum(0);
   for (Eigen::Index i = 0; i < z.rows(); ++i) {
     const auto label = y.derived().coeff(i);
     if (label < 0) continue;
-    sum += detail_ce::log_sum_exp_row(z, i) - z(i, Eigen::Index(label));
+    sum += detail::loss_ce::log_sum_exp_row(z, i) - z(i, Eigen::Index(label));
   }
   return sum / Scalar(m);
 }
@@ -145,7 +149,7 @@ void cross_entropy_backward(const Eigen::MatrixBase<DerivedZ>& z,
   using Scalar = typename DerivedZ::Scalar;
   using std::exp;
   constexpr const char* fn = "cross_entropy_backward";
-  const Eigen::Index m = detail_ce::check(fn, z, y);
+  const Eigen::Index m = detail::loss_ce::check(fn, z, y);
   detail::prepare_loss_gradient(fn, "dz", dz, z.rows(), z.cols());
   if (m == 0) return;
   const Scalar scale = dloss / Scalar(m);
@@ -153,7 +157,7 @@ void cross_entropy_backward(const Eigen::MatrixBase<DerivedZ>& z,
     const auto label = y.derived().coeff(i);
     if (label < 0) continue;
     // forward was: ℓ_i = lse(z_i) − z_{i,y_i}, so ∂ℓ_i/∂z_ik = softmax(z_i)_k − [k = y_i]
-    const Scalar lse = detail_ce::log_sum_exp_row(z, i);
+    const Scalar lse = detail::loss_ce::log_sum_exp_row(z, i);
     for (Eigen::Index k = 0; k < z.cols(); ++k)
       dz(i, k) += scale * (exp(z(i, k) - lse) - (k == Eigen::Index(label) ? Scalar(1) : Scalar(0)));
   }

@@ -255,11 +255,13 @@ struct JointLoss {
   Scalar type, position, orientation, state, total;
 };
 
-namespace detail_joint {
+}  // namespace gmap::loss
+
+namespace gmap::detail::loss_joint {
 /// Rows whose true joint is revolute (ρ̂ = 0) keep their eq. 11 term, prismatic rows drop it
 /// ((1 − ρ̂) in eq. 13): the position of a prismatic axis does not change its motion.
 template <class Scalar>
-RowMatrix<Scalar> revolute_rows(const char* fn, const JointTargets<Scalar>& t,
+RowMatrix<Scalar> revolute_rows(const char* fn, const loss::JointTargets<Scalar>& t,
                                 Eigen::Index& count) {
   gmap::detail::check_loss_shape(fn, "target.type", t.type, -1, 1);
   RowMatrix<Scalar> mask(t.type.rows(), 1);
@@ -283,7 +285,9 @@ RowMatrix<Scalar> select_rows(const RowMatrix<Scalar>& m, const RowMatrix<Scalar
     if (mask(b, 0) != Scalar(0)) out.row(r++) = m.row(b);
   return out;
 }
-}  // namespace detail_joint
+}  // namespace gmap::detail::loss_joint
+
+namespace gmap::loss {
 
 /// Para-Net's objective (eq. 13) over a batch:
 ///   L = L_type + (1/B) Σ_b (1 − ρ̂_b) L_pos,b + L_ori + L_state,
@@ -292,12 +296,12 @@ RowMatrix<Scalar> select_rows(const RowMatrix<Scalar>& m, const RowMatrix<Scalar
 /// eq. 13 uses the true type: the predicted ρ is a probability, not a switch.
 template <class Scalar>
 JointLoss<Scalar> joint_parameter_loss(const JointParameters<Scalar>& pred,
-                                       const JointTargets<Scalar>& target) {
+                                       const loss::JointTargets<Scalar>& target) {
   constexpr const char* fn = "joint_parameter_loss";
   const Eigen::Index B = pred.type_logit.rows();
   detail::check_loss_shape(fn, "target.type", target.type, B, 1);
   Eigen::Index revolute = 0;
-  const auto mask = detail_joint::revolute_rows(fn, target, revolute);
+  const auto mask = detail::loss_joint::revolute_rows(fn, target, revolute);
   JointLoss<Scalar> l;
   l.type = binary_cross_entropy_with_logits(pred.type_logit, target.type);
   l.orientation = axis_orientation_loss(pred.direction, target.direction);
@@ -305,10 +309,11 @@ JointLoss<Scalar> joint_parameter_loss(const JointParameters<Scalar>& pred,
   detail::check_loss_shape(fn, "pred.position", pred.position, B, 3);
   l.position = Scalar(0);
   if (revolute > 0)
-    l.position = axis_position_loss(detail_joint::select_rows(pred.position, mask, revolute),
-                                    detail_joint::select_rows(target.position, mask, revolute),
-                                    detail_joint::select_rows(target.direction, mask, revolute)) *
-                 Scalar(revolute) / Scalar(B);
+    l.position =
+        axis_position_loss(detail::loss_joint::select_rows(pred.position, mask, revolute),
+                           detail::loss_joint::select_rows(target.position, mask, revolute),
+                           detail::loss_joint::select_rows(target.direction, mask, revolute)) *
+        Scalar(revolute) / Scalar(B);
   l.total = l.type + l.position + l.orientation + l.state;
   return l;
 }
@@ -317,13 +322,13 @@ JointLoss<Scalar> joint_parameter_loss(const JointParameters<Scalar>& pred,
 /// `grad` (each member follows the accumulator convention: empty is sized and zeroed).
 template <class Scalar>
 void joint_parameter_loss_backward(const JointParameters<Scalar>& pred,
-                                   const JointTargets<Scalar>& target, Scalar dloss,
+                                   const loss::JointTargets<Scalar>& target, Scalar dloss,
                                    JointParameters<Scalar>& grad) {
   constexpr const char* fn = "joint_parameter_loss_backward";
   const Eigen::Index B = pred.type_logit.rows();
   detail::check_loss_shape(fn, "target.type", target.type, B, 1);
   Eigen::Index revolute = 0;
-  const auto mask = detail_joint::revolute_rows(fn, target, revolute);
+  const auto mask = detail::loss_joint::revolute_rows(fn, target, revolute);
   binary_cross_entropy_with_logits_backward(pred.type_logit, target.type, dloss, grad.type_logit);
   axis_orientation_loss_backward(pred.direction, target.direction, dloss, grad.direction);
   state_loss_backward(pred.state, target.state, dloss, grad.state);
@@ -332,9 +337,9 @@ void joint_parameter_loss_backward(const JointParameters<Scalar>& pred,
   if (revolute == 0) return;
   // forward was: L_pos = (R/B) · mean over the R revolute rows of eq. 11
   RowMatrix<Scalar> g;
-  axis_position_loss_backward(detail_joint::select_rows(pred.position, mask, revolute),
-                              detail_joint::select_rows(target.position, mask, revolute),
-                              detail_joint::select_rows(target.direction, mask, revolute),
+  axis_position_loss_backward(detail::loss_joint::select_rows(pred.position, mask, revolute),
+                              detail::loss_joint::select_rows(target.position, mask, revolute),
+                              detail::loss_joint::select_rows(target.direction, mask, revolute),
                               dloss * Scalar(revolute) / Scalar(B), g);
   for (Eigen::Index b = 0, r = 0; b < B; ++b)
     if (mask(b, 0) != Scalar(0)) grad.position.row(b) += g.row(r++);

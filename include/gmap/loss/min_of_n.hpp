@@ -25,13 +25,15 @@ enum class RotationDistance {
   chordal_squared,
 };
 
-namespace detail_min_of_n {
+}  // namespace gmap::loss
+
+namespace gmap::detail::loss_min_of_n {
 /// dist(P_row, R_row) between the 9-vectors of rows `i` of P and `b` of R (row-major 3×3), and,
 /// when `grad` is non-null, ∂dist/∂P_row added times `scale` into grad row i.
 template <class DP, class DR, class G>
 typename DP::Scalar distance(const Eigen::MatrixBase<DP>& P, Eigen::Index i,
-                             const Eigen::MatrixBase<DR>& R, Eigen::Index b, RotationDistance d,
-                             typename DP::Scalar scale, G* grad) {
+                             const Eigen::MatrixBase<DR>& R, Eigen::Index b,
+                             loss::RotationDistance d, typename DP::Scalar scale, G* grad) {
   using Scalar = typename DP::Scalar;
   using std::asin;
   using std::sqrt;
@@ -40,7 +42,7 @@ typename DP::Scalar distance(const Eigen::MatrixBase<DP>& P, Eigen::Index i,
     const Scalar e = P(i, k) - Scalar(R(b, k));
     f2 += e * e;
   }
-  if (d == RotationDistance::chordal_squared) {
+  if (d == loss::RotationDistance::chordal_squared) {
     if (grad)
       for (int k = 0; k < 9; ++k) (*grad)(i, k) += scale * Scalar(2) * (P(i, k) - Scalar(R(b, k)));
     return f2;
@@ -74,7 +76,9 @@ void check(const char* fn, const Eigen::MatrixBase<DP>& P, const Eigen::MatrixBa
           fn, "r(", b, ") is ", double(r(b, 0)),
           "; weights must be finite and ≥ 0 (1: positive sample)");
 }
-}  // namespace detail_min_of_n
+}  // namespace gmap::detail::loss_min_of_n
+
+namespace gmap::loss {
 
 /// Min-of-N action-proposal loss (eq. 15), averaged over the batch:
 ///   L = (1/B) Σ_b r_b · min_{j < n} dist(R_z(b, j), R_b).
@@ -96,14 +100,14 @@ typename DP::Scalar min_of_n_rotation_loss(const Eigen::MatrixBase<DP>& proposal
   using Scalar = typename DP::Scalar;
   using Grad = Eigen::Matrix<Scalar, Eigen::Dynamic, 9, Eigen::RowMajor>;
   constexpr const char* fn = "min_of_n_rotation_loss";
-  detail_min_of_n::check(fn, proposals, R, r, n);
+  detail::loss_min_of_n::check(fn, proposals, R, r, n);
   if (best) best->assign(std::size_t(R.rows()), 0);
   Scalar sum(0);
   for (Eigen::Index b = 0; b < R.rows(); ++b) {
     Scalar m(0);
     for (Eigen::Index j = 0; j < n; ++j) {
-      const Scalar dj = detail_min_of_n::distance<DP, DR, Grad>(proposals, b * n + j, R, b, d,
-                                                                Scalar(0), nullptr);
+      const Scalar dj = detail::loss_min_of_n::distance<DP, DR, Grad>(proposals, b * n + j, R, b, d,
+                                                                      Scalar(0), nullptr);
       if (j == 0 || dj < m) {
         m = dj;
         if (best) (*best)[std::size_t(b)] = j;
@@ -125,14 +129,15 @@ void min_of_n_rotation_loss_backward(const Eigen::MatrixBase<DP>& proposals,
                                      Eigen::PlainObjectBase<DG>& dproposals) {
   using Scalar = typename DP::Scalar;
   constexpr const char* fn = "min_of_n_rotation_loss_backward";
-  detail_min_of_n::check(fn, proposals, R, r, n);
+  detail::loss_min_of_n::check(fn, proposals, R, r, n);
   detail::prepare_loss_gradient(fn, "dproposals", dproposals, proposals.rows(), 9);
   std::vector<Eigen::Index> best;
   min_of_n_rotation_loss(proposals, R, r, n, d, &best);
   for (Eigen::Index b = 0; b < R.rows(); ++b) {
     // forward was: L += r_b/B · dist(R_z(b, best_b), R_b)
     const Scalar scale = dloss * Scalar(r(b, 0)) / Scalar(R.rows());
-    detail_min_of_n::distance(proposals, b * n + best[std::size_t(b)], R, b, d, scale, &dproposals);
+    detail::loss_min_of_n::distance(proposals, b * n + best[std::size_t(b)], R, b, d, scale,
+                                    &dproposals);
   }
 }
 
