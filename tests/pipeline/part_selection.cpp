@@ -92,6 +92,38 @@ TEST(PartSelection, OtherAxesFollowTheFrame) {
             1u);
 }
 
+TEST(PartSelection, TheSemanticLabelNamesTheKindBeforeTheJoint) {
+  gmap::PerceivedPart<double> p;
+  const auto kind = [&](const char* semantic, gmap::JointType t) {
+    p.semantic = semantic;
+    p.joint.type = t;
+    return gmap::part_kind(p);
+  };
+  using gmap::JointType;
+  using gmap::PartKind;
+  EXPECT_EQ(kind("door", JointType::prismatic), PartKind::door);  // a sliding door
+  EXPECT_EQ(kind("slider_drawer", JointType::prismatic), PartKind::drawer);
+  EXPECT_EQ(kind("rotation_door", JointType::revolute), PartKind::door);
+  EXPECT_EQ(kind("drawer", JointType::revolute), PartKind::drawer);
+  EXPECT_EQ(kind("", JointType::prismatic), PartKind::drawer);  // unlabelled: by its joint
+  EXPECT_EQ(kind("", JointType::revolute), PartKind::door);
+  EXPECT_EQ(kind("lid", JointType::revolute), PartKind::door);
+
+  // In select_part: door 2 (x = +0.3) becomes a sliding door; "the right door" is still it, and
+  // the drawers' column does not count as doors although door 2 now slides like them.
+  Scene<double> s;
+  s.perception.parts[1].joint.type = JointType::prismatic;
+  s.perception.parts[1].joint.axis = Eigen::Vector3d(1, 0, 0);
+  EXPECT_EQ(pick("open the right door", s), 1u);
+  EXPECT_EQ(pick("open door 2", s), 1u);
+  EXPECT_EQ(pick("open the bottom drawer", s), 3u);
+  EXPECT_EQ(pick("open drawer 2", s), 3u);
+  // Without labels the same part is a drawer: it joins the drawers, right of their column.
+  for (auto& part : s.perception.parts) part.semantic.clear();
+  EXPECT_EQ(pick("open the right door", s), 0u);  // the only revolute part left with 50+ points
+  EXPECT_EQ(pick("open drawer 3", s), 1u);
+}
+
 TEST(PartSelection, ErrorsSayWhatToDo) {
   const Scene<double> s;
   try {

@@ -27,10 +27,23 @@ struct PartSelectionOptions {
                                            ///< `right` (metres) share a column for numbering
 };
 
+/// The kind of a perceived part, as a command names it: its semantic label when that says
+/// "door" or "drawer" (any label containing the word, e.g. PartNet-Mobility's "rotation_door",
+/// "slider_drawer"; checked for "drawer" first), otherwise its joint (revolute: door, prismatic:
+/// drawer). So a sliding door (prismatic, labelled "door") is a door, and a part with no label is
+/// named by how it moves.
+template <class Scalar>
+PartKind part_kind(const PerceivedPart<Scalar>& part) {
+  if (part.semantic.find("drawer") != std::string::npos) return PartKind::drawer;
+  if (part.semantic.find("door") != std::string::npos) return PartKind::door;
+  return part.joint.type == JointType::prismatic ? PartKind::drawer : PartKind::door;
+}
+
 /// The index into perception.parts of the part `command` names.
 ///
-/// Candidates are the parts with at least `min_points` points whose kind matches the command
-/// (door: a revolute joint, drawer: a prismatic one; "part" or no part: any). They are numbered
+/// Candidates are the parts with at least `min_points` points whose kind (part_kind: the
+/// semantic label, else the joint type) matches the command ("part" or no part: any). They are
+/// numbered
 /// column by column from the left, top to bottom within a column (by their centroids), which is
 /// what "door 2" counts; "left"/"right"/"top"/"bottom" take the extreme centroid; a command
 /// naming no number or side takes the first.
@@ -62,9 +75,10 @@ std::size_t select_part(const Eigen::MatrixBase<DerivedP>& cloud,
   std::vector<Item> items;
   for (std::size_t k = 0; k < n; ++k) {
     if (count[k] < options.min_points) continue;
-    const JointType t = perception.parts[k].joint.type;
-    if (command.part.kind == PartKind::door && t != JointType::revolute) continue;
-    if (command.part.kind == PartKind::drawer && t != JointType::prismatic) continue;
+    const PartKind kind = command.part.kind;
+    if ((kind == PartKind::door || kind == PartKind::drawer) &&
+        part_kind(perception.parts[k]) != kind)
+      continue;
     const Vec3 c = sum[k] / Scalar(count[k]);
     items.push_back({k, c.dot(options.right), c.dot(options.down)});
   }
