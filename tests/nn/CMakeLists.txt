@@ -1,10 +1,12 @@
 # nn/ layer tests: one executable per layer header, except that the parameter-free layers share
-# two executables (elementwise: relu/gelu/softmax/dropout; pooling: max/mean pool, concat, gather)
-# and mlp/transformer_block/transformer_encoder share one, to keep compile time down on 2 cores.
+# three executables (elementwise: relu/gelu/softmax/dropout; pooling: max/mean pool, concat,
+# gather; model_ops: sigmoid, l2_normalize, rotation_6d, segment_mean, broadcast_rows, drop_path,
+# propagation) and mlp/transformer_block/transformer_encoder share one, to keep compile time down
+# on 2 cores.
 # Other engineers' nn tests register themselves in tests/nn/*.cmake fragments (e.g. optim.cmake),
 # included below.
 set(_gmap_nn_layer_tests linear layer_norm batch_norm elementwise pooling multi_head_attention
-    transformer mini_pointnet)
+    transformer mini_pointnet model_ops)
 foreach(t ${_gmap_nn_layer_tests})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}.cpp)
     gmap_add_test(test_nn_${t} ${t}.cpp)

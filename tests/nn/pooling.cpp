@@ -99,3 +99,35 @@ TEST(Gather, RepeatedIndicesScatterAddAndGradientCheck) {
   const std::vector<int> neg = {-1};
   EXPECT_THROW(gather.forward(x, neg, c), gmap::invalid_argument);
 }
+
+TEST(Gather, IndexMatrixIsFlattenedRowMajor) {
+  const Md x = random_matrix(6, 3, 11);
+  gmap::IndexMatrix idx(3, 2);
+  idx << 5, 0, 2, 2, 1, 4;  // m = 3 centres, k = 2 neighbours, a repeat in row 1
+  nn::Gather<double> gather;
+  nn::Gather<double>::Cache c;
+  const Md y = gather.forward(x, idx, c);
+  ASSERT_EQ(y.rows(), 6);
+  for (int i = 0; i < 3; ++i)
+    for (int t = 0; t < 2; ++t) EXPECT_EQ(y.row(i * 2 + t), x.row(idx(i, t)));
+  // The same rows as the list form over the row-major flattening.
+  const std::vector<Eigen::Index> flat = {5, 0, 2, 2, 1, 4};
+  nn::Gather<double>::Cache cl;
+  EXPECT_EQ(gather.forward(x, flat, cl), y);
+  auto f = [&](auto& l, const auto& xx, auto& cc) -> const auto& { return l.forward(xx, idx, cc); };
+  nn::Gather<double, Reference> ref;
+  gmap::test_nn::expect_gradients_match(ref, x, f, 12);
+  gmap::test_nn::expect_gradients_match(gather, x, f, 12);
+  gather.forward(x, idx, c);
+  const Md dx = gather.backward(Md::Ones(6, 3), c);
+  EXPECT_EQ(dx(2, 0), 2.0);  // index 2 appears twice
+  EXPECT_EQ(dx(3, 0), 0.0);
+  EXPECT_EQ(dx, gather.backward(Md::Ones(6, 3), c));  // fresh, not accumulated
+  gmap::IndexMatrix bad = idx;
+  bad(2, 1) = 6;
+  EXPECT_THROW(gather.forward(x, bad, c), gmap::invalid_argument);
+  bad(2, 1) = -1;
+  EXPECT_THROW(gather.forward(x, bad, c), gmap::invalid_argument);
+  gather.forward(x, idx, c);
+  EXPECT_THROW(gather.backward(Md::Ones(5, 3), c), gmap::invalid_argument);
+}

@@ -1,12 +1,15 @@
 /// @file
-/// gmap::nn::Gather: selects rows by index (the token merge of the paper's eq. 4).
+/// gmap::nn::Gather: selects rows by index (the token merge of the paper's eq. 4), from a list
+/// of indices or from an m × k neighbour table.
 #pragma once
 
 #include <Eigen/Core>
+#include <span>
 #include <string>
 #include <vector>
 
 #include "gmap/backend/cpu.hpp"
+#include "gmap/geometry/detail/check.hpp"
 #include "gmap/nn/detail/common.hpp"
 
 namespace gmap::nn {
@@ -47,6 +50,19 @@ class Gather {
       cache.y.row(i) = x.row(r);
     }
     return cache.y;
+  }
+  /// Gathers an m × k neighbour table, flattened row-major: y(i·k + t, :) = x(idx(i, t), :),
+  /// eq. 4's T_{i−1}^{k_i} (the k_i neighbours of each of the m_i centres, from
+  /// gmap::knn's indices) as m·k consecutive rows, ready for a grouped MaxPool.
+  /// @param[in] x   N × C
+  /// @param[in] idx m × k indices in [0, N)
+  /// @return (m·k) × C (reference to cache.y); backward takes (m·k) × C
+  /// @throws gmap::invalid_argument for an index out of range
+  template <class Derived>
+  const Matrix& forward(const Eigen::MatrixBase<Derived>& x, const IndexMatrix& idx,
+                        Cache& cache) const {
+    // IndexMatrix is row-major, so its storage order is the flattened order i·k + t.
+    return forward(x, std::span<const Eigen::Index>(idx.data(), std::size_t(idx.size())), cache);
   }
   /// @param[in] dy M × C  @return N × C scatter-added gradient (reference to cache.dx)
   template <class Derived>
