@@ -1,17 +1,20 @@
 // Example 07: gmap::Pipeline with your own perception policy, in float.
 //
 // A robot's camera (x right, y down, z forward) sees a two-door cabinet 1 m away, both doors
-// slightly ajar. Instead of GMAP's networks, the perception here is a user-written estimator:
-// it labels the door points from the cabinet's known layout and estimates each door's opening
-// angle from its points (a principal-axis fit). Anything with
-//   gmap::Perception<S> perceive(const gmap::PointCloud<S>&)
+// slightly ajar. Instead of GMAP's networks, the perception here is a user-written estimator in
+// GMAP's two steps: segment() labels the door points from the cabinet's known layout (Seg-Net's
+// job, eq. 7), and estimate_joint(κ) estimates door κ's opening angle from its points (a
+// principal-axis fit; Para-Net's job, eq. 9–10). Anything with
+//   gmap::Segmentation<S> segment(const gmap::PointCloud<S>&)
+//   gmap::Joint<S> estimate_joint(const gmap::PointCloud<S>&, const gmap::Segmentation<S>&, int)
 // plugs in the same way (the trained Seg-Net/Para-Net, a ROS service, ...). The pipeline then
-// selects "the left door", scores contacts on it, picks a collision-free grasp with FCL and
-// plans the opening along the hinge (eq. 19).
+// selects "the left door", takes the action from the command (80% > the current state: pull),
+// scores contacts on the door, picks a collision-free grasp with FCL and plans the opening
+// along the hinge (eq. 19).
 //
 // The example checks itself and exits 1 if anything is off: the estimated state, the chosen
-// part, a contact on that door, a collision-free plan whose articulated waypoints follow the
-// hinge rotation written here with Eigen::AngleAxis.
+// part, the action, a contact on that door, a collision-free plan whose articulated waypoints
+// follow the hinge rotation written here with Eigen::AngleAxis.
 #include <Eigen/Geometry>
 #include <cmath>
 #include <cstdio>
@@ -67,43 +70,49 @@ Cloud cabinet_cloud(std::vector<int>& truth) {
   return c;
 }
 
-/// Your perception policy. Labels: a point in front of the cabinet's front plane (or on it) and
-/// inside the front's outline belongs to the door on its side. Joint: the hinge is known from
-/// the cabinet's model, the state is estimated from the door's points: the angle of their
-/// principal direction in the x–z plane, over the range.
+/// Your perception policy. segment(): a point in front of the cabinet's front plane (or on it)
+/// and inside the front's outline belongs to the door on its side (instances 1 and 2, both
+/// "door"; no point features). estimate_joint(κ): the hinge is known from the cabinet's model,
+/// the state is estimated from door κ's points: the angle of their principal direction in the
+/// x–z plane, over the range.
 struct CabinetPerception {
-  int calls = 0;
-  gmap::Perception<S> perceive(const Cloud& cloud) {
-    ++calls;
-    gmap::Perception<S> p;
-    p.part_label.assign(std::size_t(cloud.rows()), 0);
+  int segment_calls = 0, joint_calls = 0;
+
+  gmap::Segmentation<S> segment(const Cloud& cloud) {
+    ++segment_calls;
+    gmap::Segmentation<S> seg;
+    seg.semantic = {"door", "door"};
+    seg.part_label.assign(std::size_t(cloud.rows()), 0);
     for (Eigen::Index i = 0; i < cloud.rows(); ++i) {
       const Vec3 q = cloud.row(i).transpose();
       if (q.z() <= kFront + 1e-3f && std::abs(q.x()) < kHalf + 1e-3f &&
           std::abs(q.y()) < kHalf + 1e-3f)
-        p.part_label[std::size_t(i)] = q.x() < 0 ? 1 : 2;
+        seg.part_label[std::size_t(i)] = q.x() < 0 ? 1 : 2;
     }
-    for (int k = 0; k < 2; ++k) {
-      Eigen::Matrix<S, 2, 2> cov = Eigen::Matrix<S, 2, 2>::Zero();
-      Eigen::Matrix<S, 2, 1> mean = Eigen::Matrix<S, 2, 1>::Zero();
-      int n = 0;
-      for (Eigen::Index i = 0; i < cloud.rows(); ++i)
-        if (p.part_label[std::size_t(i)] == k + 1)
-          mean += Eigen::Matrix<S, 2, 1>(cloud(i, 0), cloud(i, 2)), ++n;
-      mean /= S(n);
-      for (Eigen::Index i = 0; i < cloud.rows(); ++i)
-        if (p.part_label[std::size_t(i)] == k + 1) {
-          const Eigen::Matrix<S, 2, 1> d = Eigen::Matrix<S, 2, 1>(cloud(i, 0), cloud(i, 2)) - mean;
-          cov += d * d.transpose();
-        }
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix<S, 2, 2>> eig(cov);
-      Eigen::Matrix<S, 2, 1> dir = eig.eigenvectors().col(1);  // the largest eigenvalue's
-      if ((k == 0) != (dir.x() > 0)) dir = -dir;               // from the hinge to the free edge
-      gmap::Joint<S> j = true_hinge(k);
-      j.state = std::atan2(-dir.y(), std::abs(dir.x())) / j.range;  // z towards the camera: open
-      p.parts.push_back({"door", j});
-    }
-    return p;
+    return seg;
+  }
+
+  gmap::Joint<S> estimate_joint(const Cloud& cloud, const gmap::Segmentation<S>& seg, int kappa) {
+    ++joint_calls;
+    Eigen::Matrix<S, 2, 2> cov = Eigen::Matrix<S, 2, 2>::Zero();
+    Eigen::Matrix<S, 2, 1> mean = Eigen::Matrix<S, 2, 1>::Zero();
+    int n = 0;
+    for (Eigen::Index i = 0; i < cloud.rows(); ++i)
+      if (seg.part_label[std::size_t(i)] == kappa)
+        mean += Eigen::Matrix<S, 2, 1>(cloud(i, 0), cloud(i, 2)), ++n;
+    mean /= S(n);
+    for (Eigen::Index i = 0; i < cloud.rows(); ++i)
+      if (seg.part_label[std::size_t(i)] == kappa) {
+        const Eigen::Matrix<S, 2, 1> d = Eigen::Matrix<S, 2, 1>(cloud(i, 0), cloud(i, 2)) - mean;
+        cov += d * d.transpose();
+      }
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix<S, 2, 2>> eig(cov);
+    Eigen::Matrix<S, 2, 1> dir = eig.eigenvectors().col(1);  // the largest eigenvalue's
+    const int k = kappa - 1;
+    if ((k == 0) != (dir.x() > 0)) dir = -dir;  // from the hinge to the free edge
+    gmap::Joint<S> j = true_hinge(k);
+    j.state = std::atan2(-dir.y(), std::abs(dir.x())) / j.range;  // z towards the camera: open
+    return j;
   }
 };
 
@@ -129,10 +138,12 @@ int main() {
   std::printf("plan: %zu waypoints, %s\n", r.plan.waypoints.size(),
               r.found ? "collision-free contact found" : "no collision-free contact");
 
-  expect(pipeline.perceiver().calls == 1, "the policy ran once");
+  expect(pipeline.perceiver().segment_calls == 1 && pipeline.perceiver().joint_calls == 2,
+         "the policy segmented once and estimated each door's joint once");
   expect(std::abs(r.perception.parts[0].joint.state - kTrueState) < 0.01f,
          "the estimated door state is within 0.01 of the truth");
   expect(r.part == 0, "\"the left door\" is door 1 (hinge at x = -0.4)");
+  expect(r.action == gmap::ContactMode::pull, "opening to 80% from 10% is a pull");
   expect(r.found && r.check.collision_free, "a collision-free plan");
   if (!r.found) return 1;
   Eigen::Index nearest = 0;

@@ -7,14 +7,16 @@
 //      FPS + KNN, each scale on the previous scale's centres); features of the coarsest patches
 //      are propagated back to every point (PointNet++ 3-NN interpolation, the PFE step);
 //   3. the command ("open the left door to 80%" by default) is parsed and names a part;
-//   4. perception of that part — its segmentation and joint (type ρ, axis o, position u, state s,
+//   4. perception — the segmentation and each part's joint (type ρ, axis o, position u, state s,
 //      range L) — comes from the renderer's ground truth: no trained GMAP model ships yet, and the
-//      demo says so in its output rather than pretending;
-//   5. (steps 3–5 are gmap::Pipeline, with gmap::GroundTruthPerception as its perception policy)
-//      contact candidates on the part are scored (leverage about the axis for a hinge, front-most
-//      for a drawer: a geometric stand-in for Afford-Net's action score), the gripper approaches
-//      against the estimated surface normal, and the best candidate whose approach and articulated
-//      motion are collision-free against the static points (FCL octree) is kept;
+//      demo says so in its output rather than pretending; the action (pull when s' > s, push when
+//      s' < s) follows from the command before any contact is chosen;
+//   5. (steps 3–5 are gmap::Pipeline, with gmap::GroundTruthPerception as its perception policy
+//      and gmap::GeometricAffordance as its affordance policy) contact candidates on the part are
+//      scored (leverage about the axis for a hinge, front-most for a drawer: a geometric stand-in
+//      for Afford-Net's action score), the gripper approaches against the estimated surface
+//      normal, and the best candidate whose approach and articulated motion are collision-free
+//      against the static points (FCL octree) is kept;
 //   6. the plan (approach, articulate from s to s', retreat; time-scaled) is printed and written.
 //
 // Output: out/gmap_demo.ply (cloud coloured by part, the joint axis, the gripper path) and
@@ -150,9 +152,9 @@ int main(int argc, char** argv) {
     std::printf("    propagated %ld x %ld features back to every point (%.1f ms)\n",
                 long(features.rows()), long(features.cols()), ms_since(t0));
 
-    // 3–5. gmap::Pipeline: perception (here the renderer's ground truth) → the commanded part →
-    // contact candidates scored on it → the best collision-free one (FCL octree of the static
-    // points) → the eq. 18–19 plan and its collision check.
+    // 3–5. gmap::Pipeline: segmentation and joints (here the renderer's ground truth) → the
+    // commanded part κ and the action → contact candidates scored on it → the best collision-free
+    // one (FCL octree of the static points) → the eq. 18–19 plan and its collision check.
     t0 = std::chrono::steady_clock::now();
     const gmap::Command cmd = gmap::Command::parse(args.command);
     gmap::Pipeline<double, gmap::GroundTruthPerception<double>> pipeline{
@@ -161,9 +163,9 @@ int main(int argc, char** argv) {
     const int label = int(result.part) + 1;
     const auto& part = sample.parts[result.part];
     const gmap::Joint<double>& joint = result.joint;
-    std::printf("[3] command \"%s\" -> part %d '%s' (%s), s = %.2f -> s' = %.2f\n",
+    std::printf("[3] command \"%s\" -> part %d '%s' (%s), s = %.2f -> s' = %.2f: %s\n",
                 args.command.c_str(), label, part.semantic.c_str(), part.name.c_str(), joint.state,
-                result.s_target);
+                result.s_target, result.action == gmap::ContactMode::pull ? "pull" : "push");
     std::printf(
         "[4] perception: ground truth from the renderer (no trained GMAP model ships yet)\n");
     std::printf("    joint %s, o = (%.3f %.3f %.3f), u = (%.3f %.3f %.3f), L = %.3f %s\n",

@@ -1,8 +1,8 @@
 // gmap::Pipeline::run latency on the demo's default case: storage furniture seed 7, parts ajar
 // (s = 0.1), 8192 points rendered by the D435-like Embree camera, "open the left door to 80%",
-// ground-truth perception (no trained network is shipped yet), LeverageScore contacts. Also its
-// most expensive stages alone on the same cloud: the static scene (FCL octree of the fixed
-// points) and the whole-plan collision check, with the box-BVH scene beside the octree.
+// ground-truth perception (no trained network is shipped yet), GeometricAffordance contacts.
+// Also its most expensive stages alone on the same cloud: the static scene (FCL octree of the
+// fixed points) and the whole-plan collision check, with the box-BVH scene beside the octree.
 // See benchmarks/README.md ("pipeline") for the figures.
 #include <benchmark/benchmark.h>
 

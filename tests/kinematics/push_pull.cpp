@@ -1,11 +1,14 @@
 // Tests of gmap/kinematics/push_pull.hpp: doors and drawers in known configurations, the
-// initial velocity against a finite difference of Joint::motion, and bad input.
+// initial velocity against a finite difference of Joint::motion, the action a command asks for
+// (commanded_action, aᵗ of eq. 14/16), and bad input.
 #include "gmap/kinematics/push_pull.hpp"
 
 #include <gtest/gtest.h>
 
 #include <limits>
 #include <random>
+
+#include "gmap/kinematics/command.hpp"
 
 namespace {
 
@@ -128,6 +131,38 @@ TYPED_TEST(PushPullTest, BadInputThrows) {
   j.axis.setZero();
   EXPECT_NE(msg([&] { gmap::push_or_pull(j, S(0.8), p, n); }).find("[gmap] push_or_pull: "),
             std::string::npos);
+}
+
+// aᵗ from the command: opening (s' > s) pulls, closing (s' < s) pushes; the encoding is the
+// paper's (push 0, pull 1).
+TYPED_TEST(PushPullTest, TheCommandedActionComesFromTheStates) {
+  using S = TypeParam;
+  EXPECT_EQ(int(gmap::ContactMode::push), 0);
+  EXPECT_EQ(int(gmap::ContactMode::pull), 1);
+  EXPECT_EQ(gmap::commanded_action(S(0.1), S(0.8)), gmap::ContactMode::pull);
+  EXPECT_EQ(gmap::commanded_action(S(0.9), S(0.2)), gmap::ContactMode::push);
+  EXPECT_EQ(gmap::commanded_action(S(0), S(1)), gmap::ContactMode::pull);
+  EXPECT_EQ(gmap::commanded_action(S(1), S(0)), gmap::ContactMode::push);
+  // Through Command::apply, as gmap::Pipeline does; "close to 30%" from 10% opens, so pulls.
+  const auto action = [](const char* text, double s) {
+    return gmap::commanded_action(S(s), S(gmap::Command::parse(text).apply(s)));
+  };
+  EXPECT_EQ(action("open the left door to 80%", 0.1), gmap::ContactMode::pull);
+  EXPECT_EQ(action("close the drawer", 0.4), gmap::ContactMode::push);
+  EXPECT_EQ(action("open door 1 by 20%", 0.5), gmap::ContactMode::pull);
+  EXPECT_EQ(action("close door 1 by 20%", 0.5), gmap::ContactMode::push);
+  EXPECT_EQ(action("close the door to 30%", 0.1), gmap::ContactMode::pull);
+  EXPECT_THROW(action("open the door", 1.0), gmap::invalid_argument);  // already fully open
+  try {
+    gmap::commanded_action(S(0.5), S(0.5));
+    ADD_FAILURE() << "no throw for s' = s";
+  } catch (const gmap::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("[gmap] commanded_action: s_target equals", 0), 0u)
+        << e.what();
+  }
+  EXPECT_THROW(gmap::commanded_action(S(-0.1), S(0.5)), gmap::invalid_argument);
+  EXPECT_THROW(gmap::commanded_action(S(0.5), std::numeric_limits<S>::quiet_NaN()),
+               gmap::invalid_argument);
 }
 
 }  // namespace

@@ -1,6 +1,8 @@
 /// @file
-/// Push or pull: classifies the articulation from the contact point's initial motion against the
-/// outward surface normal at the contact (paper section "Trajectory Planning").
+/// Push or pull: the action a command asks for (the aᵗ of Afford-Net, eq. 14 and 16, from the
+/// current and commanded states), and the geometric classification of the articulation from the
+/// contact point's initial motion against the outward surface normal at the contact (paper
+/// section "Trajectory Planning").
 #pragma once
 
 #include <Eigen/Core>
@@ -13,11 +15,37 @@
 
 namespace gmap {
 
-/// How the gripper must act on the part.
+/// How the gripper must act on the part. This is also the action type aᵗ of Afford-Net (eq. 14
+/// and 16), with the paper's encoding: aᵗ = 0 push, aᵗ = 1 pull.
 enum class ContactMode {
   push = 0,  ///< the contact moves away from the gripper (into the surface): push
   pull = 1   ///< the contact moves toward the gripper (out of the surface): pull
 };
+
+/// The action aᵗ (eq. 14, 16) a command asks of a part at state s, chosen, as GMAP does, "based on
+/// the discrepancy between the joint's current and desired states" (paper, Experiments):
+/// opening (s' > s) is a pull, closing (s' < s) a push. This holds for the parts the paper
+/// manipulates, which open toward the robot; push_or_pull() gives the geometric answer at a given
+/// contact, which differs when a part opens away from the gripper.
+/// \code
+///   const double s_target = command.apply(joint.state);         // s'
+///   const gmap::ContactMode a = gmap::commanded_action(joint.state, s_target);
+/// \endcode
+/// @param[in] s         the current state, in [0, 1]
+/// @param[in] s_target  the commanded state s', in [0, 1], s' ≠ s
+/// @return ContactMode::pull if s' > s, ContactMode::push if s' < s
+/// @throws gmap::invalid_argument for a state outside [0, 1] (or NaN), or s' = s (no motion: the
+///   part is already where the command wants it)
+template <class Scalar>
+ContactMode commanded_action(Scalar s, Scalar s_target, const char* fn = "commanded_action") {
+  Joint<Scalar>::validate_state(s, fn, "s");
+  Joint<Scalar>::validate_state(s_target, fn, "s_target");
+  if (s_target == s)
+    detail::raise<invalid_argument>(fn, "s_target equals the current state s = ", s,
+                                    "; the part is already there, so there is nothing to push or "
+                                    "pull: command another target");
+  return s_target > s ? ContactMode::pull : ContactMode::push;
+}
 
 /// The initial velocity direction of a point of the part when the joint moves from joint.state
 /// towards s_target: revolute ±o × (p − u), prismatic ±o, the sign of s_target − s.
