@@ -38,6 +38,12 @@ struct Config {
   /// scale encodes its own patches of the N points with its own MiniPointNet (the public
   /// PyTorch reproduction's independent scales), for comparison.
   bool token_merge = true;
+  /// BatchNorm statistics over the points of each cloud, in training and in inference
+  /// (nn::NormStatistics::batch). GMAP runs one cloud per forward, and a cloud's global pool
+  /// (eq. 6) is constant over its points, so the batch statistics of one cloud differ from
+  /// running averages over many: normalising each cloud by its own statistics makes inference
+  /// compute what training computed. false: PyTorch's eval() with running averages.
+  bool cloud_norm = true;
   std::vector<Eigen::Index> pfe_dims = {512, 256};  ///< θ_conv widths; the last is D (eq. 6)
   Eigen::Index head_hidden = 256;                   ///< hidden width of every prediction head
   Eigen::Index part_classes = 3;  ///< γ classes: 0 static, 1 revolute part, 2 prismatic part
@@ -117,7 +123,8 @@ struct Config {
         << scales[i].dim;
     o << ";depth=" << depth << ";heads=" << heads << ";mlp_ratio=" << mlp_ratio
       << ";pointnet=" << pointnet_a << 'x' << pointnet_b << 'x' << pointnet_c
-      << ";pos_hidden=" << pos_hidden << ";token_merge=" << (token_merge ? 1 : 0) << ";pfe=";
+      << ";pos_hidden=" << pos_hidden << ";token_merge=" << (token_merge ? 1 : 0)
+      << ";cloud_norm=" << (cloud_norm ? 1 : 0) << ";pfe=";
     for (std::size_t i = 0; i < pfe_dims.size(); ++i) o << (i ? "," : "") << pfe_dims[i];
     o << ";head_hidden=" << head_hidden << ";part_classes=" << part_classes
       << ";noise_dim=" << noise_dim << ";proposals=" << proposals
@@ -201,6 +208,8 @@ struct Config {
         c.pos_hidden = one(v);
       } else if (k == "token_merge") {
         c.token_merge = one(v) != 0;
+      } else if (k == "cloud_norm") {
+        c.cloud_norm = one(v) != 0;
       } else if (k == "pfe") {
         c.pfe_dims = ints(v, ',');
       } else if (k == "head_hidden") {

@@ -78,6 +78,11 @@ class Msfe {
       pos_.emplace_back(3, c.pos_hidden, d);
       encoders_.emplace_back(c.depth, d, c.heads, c.mlp_ratio);
     }
+    if (c.cloud_norm)
+      for (auto& p : pointnets_) {
+        p.bn1().eval_statistics(nn::NormStatistics::batch);
+        p.bn2().eval_statistics(nn::NormStatistics::batch);
+      }
     set_prefix("");
   }
 

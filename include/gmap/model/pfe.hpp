@@ -62,6 +62,7 @@ class Pfe {
     for (auto d : c.pfe_dims) {
       lins_.emplace_back(in, d);
       bns_.emplace_back(d);
+      if (c.cloud_norm) bns_.back().eval_statistics(nn::NormStatistics::batch);
       in = d;
     }
     set_prefix("");

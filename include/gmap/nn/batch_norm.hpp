@@ -14,6 +14,13 @@
 
 namespace gmap::nn {
 
+/// Which statistics BatchNorm1d uses in evaluation mode.
+enum class NormStatistics {
+  running,  ///< the running averages (PyTorch's eval())
+  batch     ///< the batch's own, as in training, without updating the running averages (for
+            ///< models normalising over the points of one cloud: see model::Config::cloud_norm)
+};
+
 /// Batch normalization over rows (Ioffe & Szegedy 2015), channels in columns: for a PyTorch
 /// (B, C, L) tensor stack the B·L positions as rows.
 ///
@@ -80,6 +87,9 @@ class BatchNorm1d {
   /// Switches between training (batch statistics, running averages updated) and evaluation.
   void train(bool on = true) { training_ = on; }
   bool training() const { return training_; }
+  /// Statistics of evaluation mode (running averages by default).
+  void eval_statistics(NormStatistics s) { eval_statistics_ = s; }
+  NormStatistics eval_statistics() const { return eval_statistics_; }
 
   /// @param[in] x N × C (N ≥ 2 in training mode)  @return N × C (reference to cache.y)
   /// @throws gmap::invalid_argument for a column-count mismatch or N < 2 when training
@@ -91,25 +101,27 @@ class BatchNorm1d {
       detail::raise<invalid_argument>("BatchNorm1d::forward", "input has ", x.cols(),
                                       " columns, expected ", c_);
     const Eigen::Index n = x.rows();
-    if (training_ && n < 2)
+    const bool batch_stats = training_ || eval_statistics_ == NormStatistics::batch;
+    if (batch_stats && n < 2)
       detail::raise<invalid_argument>("BatchNorm1d::forward", "training needs more than one ",
                                       "row per channel, got ", n, "; use eval mode (train(false))");
     detail::ensure_shape(cache.xhat, n, c_);
     detail::ensure_shape(cache.rstd, 1, c_);
     detail::ensure_shape(cache.y, n, c_);
-    cache.training = training_;
-    if (training_) {
+    cache.training = batch_stats;
+    if (batch_stats) {
       const Scalar m(momentum_);
       for (Eigen::Index j = 0; j < c_; ++j) {
         const Scalar mean = x.col(j).sum() / Scalar(n);
         cache.xhat.col(j) = x.col(j).array() - mean;
         const Scalar var = cache.xhat.col(j).squaredNorm() / Scalar(n);
         cache.rstd(0, j) = Scalar(1) / sqrt(var + Scalar(eps_));
+        if (!training_) continue;
         running_mean_(0, j) = (Scalar(1) - m) * running_mean_(0, j) + m * mean;
         running_var_(0, j) =
             (Scalar(1) - m) * running_var_(0, j) + m * var * Scalar(n) / Scalar(n - 1);
       }
-      num_batches_(0, 0) += Scalar(1);
+      if (training_) num_batches_(0, 0) += Scalar(1);
       cache.xhat.array().rowwise() *= cache.rstd.row(0).array();
     } else {
       for (Eigen::Index j = 0; j < c_; ++j)
@@ -187,6 +199,7 @@ class BatchNorm1d {
   Eigen::Index c_;
   double eps_, momentum_;
   bool training_ = false;
+  NormStatistics eval_statistics_ = NormStatistics::running;
   Matrix weight_, bias_, dweight_, dbias_, running_mean_, running_var_, num_batches_;
   std::string prefix_;
 };
