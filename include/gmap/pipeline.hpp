@@ -4,6 +4,8 @@
 #pragma once
 
 #include "gmap/pipeline/affordance.hpp"
+#include "gmap/pipeline/gmap_affordance.hpp"
+#include "gmap/pipeline/gmap_perception.hpp"
 #include "gmap/pipeline/ground_truth_perception.hpp"
 #include "gmap/pipeline/part_selection.hpp"
 #include "gmap/pipeline/perception.hpp"

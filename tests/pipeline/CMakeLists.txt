@@ -5,6 +5,9 @@ if(TARGET gmap::collision)
   # GCC 12 reports a false -Warray-bounds inside Eigen's SSE loads of fixed 3-vectors of float.
   # FCL 0.7's libccd solver headers trip -Wmaybe-uninitialized for float.
   target_compile_options(test_pipeline_pipeline PRIVATE -Wno-array-bounds -Wno-maybe-uninitialized)
+  gmap_add_test(test_pipeline_gmap_perception gmap_perception.cpp LIBS gmap::collision)
+  target_compile_options(test_pipeline_gmap_perception PRIVATE -Wno-array-bounds
+                         -Wno-maybe-uninitialized)
 else()
   message(STATUS "gmap: FCL not found; pipeline test skipped")
 endif()
