@@ -115,7 +115,8 @@ class TorchGmap {
                                          : std::sqrt(std::numeric_limits<double>::epsilon());
   }
 
-  /// BatchNorm batch statistics (and running-statistic updates) or running statistics.
+  /// BatchNorm batch statistics (and running-statistic updates) or evaluation: running
+  /// statistics, or the batch's without updates when Config::cloud_norm.
   void train(bool on) { training_ = on; }
 
   /// T̂ᵢ for every scale (eq. 2–4).
@@ -252,7 +253,12 @@ class TorchGmap {
       auto nb = buffers.find(pre + "num_batches_tracked");
       if (nb != buffers.end()) nb->second += 1;
     }
-    // PyTorch's defaults, as gmap::nn::BatchNorm1d: momentum 0.1, eps 1e-5.
+    // PyTorch's defaults, as gmap::nn::BatchNorm1d: momentum 0.1, eps 1e-5. Evaluation with
+    // Config::cloud_norm normalises by the cloud's own statistics without updating the running
+    // ones (gmap::nn::NormStatistics::batch): batch_norm in training form without buffers.
+    if (!training_ && c_.cloud_norm)
+      return torch::batch_norm(x, p(pre + "weight"), p(pre + "bias"), {}, {}, true, 0.1, 1e-5,
+                               false);
     return torch::batch_norm(x, p(pre + "weight"), p(pre + "bias"), rm, rv, training_, 0.1, 1e-5,
                              false);
   }

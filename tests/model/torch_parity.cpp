@@ -17,7 +17,8 @@
 //     the same formulas in different summation orders; the deepest path (MiniPointNet, 1 to 4
 //     ViT blocks, PFE, a head, and back) is about 30 layers, each adding a few ulps of O(1)
 //     values, and train-mode BatchNorm over as few as 32 rows divides by batch standard
-//     deviations that amplify them; measured errors are ≤ 2e-14, so a wrong term (O(1)
+//     deviations that amplify them; measured: outputs ≤ 1.3e-14, gradients ≤ 2.2e-13 (the
+//     latter on the ≈ 0 gradients under the 1% floor), so a wrong term (O(1)
 //     relative) cannot pass.
 //   - float (gmap Cpu<float> vs libtorch float): 4·eps_f^(1/2) ≈ 1.4e-3 for outputs and
 //     16·eps_f^(1/2) ≈ 5.5e-3 for gradients. Each side rounds every layer to float (ε = 1.2e-7)
@@ -247,7 +248,7 @@ void run_parity(const Case& k, std::uint64_t seed) {
   // sides are ≈ 0 at that scale, for the others the floor changes nothing.
   double global = 0;
   for (const auto& [name, t] : tnet.params)
-    if (t.grad().defined()) global = std::max(global, t.grad().abs().max().item<double>());
+    if (t.grad().defined()) global = std::max(global, t.grad().abs().max().template item<double>());
   const double grad_floor = std::max(k.floor, 1e-2 * global);
   int compared = 0;
   for (std::size_t t = 0; t < trainable.size(); t += step) {
@@ -261,7 +262,10 @@ void run_parity(const Case& k, std::uint64_t seed) {
   }
   EXPECT_GT(compared, 0);
   std::cout << "  [" << (dt == torch::kFloat64 ? "double" : "float") << ", "
-            << (k.train ? "train" : "eval") << ", " << (c.token_merge ? "merge" : "independent")
+            << (k.train        ? "train"
+                : c.cloud_norm ? "eval, cloud_norm"
+                               : "eval, running")
+            << ", " << (c.token_merge ? "merge" : "independent")
             << "] worst relative error: outputs " << worst_out << ", " << compared << " gradients "
             << worst_grad << "\n";
 }
@@ -272,12 +276,15 @@ const double kTolFloatGrad = 16 * gmap::tol<float>::eps_12();
 
 }  // namespace
 
-class TorchParityDouble : public ::testing::TestWithParam<std::tuple<bool, bool>> {};
+// (train, token_merge, cloud_norm): evaluation mode with running statistics and with each
+// cloud's own (Config::cloud_norm).
+class TorchParityDouble : public ::testing::TestWithParam<std::tuple<bool, bool, bool>> {};
 
 TEST_P(TorchParityDouble, MicroAllOutputsAndGradients) {
   Case k;
   k.config = micro_config();
   k.config.token_merge = std::get<1>(GetParam());
+  k.config.cloud_norm = std::get<2>(GetParam());
   k.train = std::get<0>(GetParam());
   k.tol_out = k.tol_grad = kTolDouble;
   k.floor = 1e-12;
@@ -286,13 +293,15 @@ TEST_P(TorchParityDouble, MicroAllOutputsAndGradients) {
 }
 
 INSTANTIATE_TEST_SUITE_P(TrainEvalMergeIndependent, TorchParityDouble,
-                         ::testing::Combine(::testing::Bool(), ::testing::Bool()));
+                         ::testing::Combine(::testing::Bool(), ::testing::Bool(),
+                                            ::testing::Bool()));
 
 TEST(TorchParityFloat, MicroCpuTrainAndEval) {
-  for (bool train : {true, false}) {
+  for (int mode : {0, 1, 2}) {  // train; eval with the cloud's statistics; eval with running ones
     Case k;
     k.config = micro_config();
-    k.train = train;
+    k.train = mode == 0;
+    k.config.cloud_norm = mode != 2;
     k.tol_out = kTolFloat;
     k.tol_grad = kTolFloatGrad;
     k.floor = 1e-6;
