@@ -63,6 +63,7 @@ class Msfe {
     PatchWorkspace<Scalar> workspace;
     KnnWorkspace<Scalar> knn;
     std::vector<ScaleCache> scales;
+    std::vector<PatchScale> sizes;  ///< (mᵢ, kᵢ) for the patching, kept to avoid an allocation
   };
 
   /// Zero-initialised network of the given sizes (use nn::init or load weights).
@@ -112,7 +113,8 @@ class Msfe {
   template <class DerivedX>
   void forward(const Eigen::MatrixBase<DerivedX>& X, Cache& cache, Eigen::Index seed = 0) {
     const std::size_t n = config_.scales.size();
-    std::vector<PatchScale> ps(n);
+    std::vector<PatchScale>& ps = cache.sizes;
+    ps.resize(n);
     for (std::size_t i = 0; i < n; ++i)
       ps[i] = {config_.scales[i].centers, config_.scales[i].neighbors};
     multi_scale_patches(X, ps, cache.patches, cache.workspace, seed);  // eq. 2
