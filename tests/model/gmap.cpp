@@ -39,7 +39,7 @@ TEST(Config, RejectsBadSizes) {
   EXPECT_THROW(model::Config::parse("depth=x"), gmap::invalid_argument);
   EXPECT_THROW(model::Config::parse("colour=3"), gmap::invalid_argument);
   model::Config c = model::Config::tiny();
-  c.heads = 5;  // does not divide 192
+  c.heads = 5;  // does not divide 128
   EXPECT_THROW(c.validate(), gmap::invalid_argument);
   c = model::Config::tiny();
   c.scales[1].centers = 1000;  // more than the previous scale

@@ -310,7 +310,7 @@ TEST(TorchParityFloat, MicroCpuTrainAndEval) {
   }
 }
 
-// Config::tiny() (2048-point sizes, widths 192, depth 4) in float: forward of everything and
+// Config::tiny() (2048-point sizes, widths 128, depth 4) in float: forward of everything and
 // eight gradient tensors spread over the network, training and evaluation mode.
 TEST(TorchParityFloat, TinyCpuForwardAndSomeGradients) {
   for (bool train : {true, false}) {

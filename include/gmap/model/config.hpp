@@ -60,19 +60,21 @@ struct Config {
   /// 6 heads (Point-MAE/Point-MGE's ViT-S encoder at every scale).
   static Config base() { return Config{}; }
 
-  /// GMAP-Tiny: 2048 points, scales {128, 64, 16} × K {32, 8, 8}, width 192, depth 4, 4 heads,
-  /// D = 128. About 30× fewer FLOPs than base(); see docs/model.md for its measured cost.
+  /// GMAP-Tiny: 2048 points, scales {128, 64, 16} × K {32, 8, 8}, width 128, depth 4, 4 heads,
+  /// D = 128: about 1.4 GFLOP per forward, 45× fewer than base(). Chosen by measurement on the
+  /// 2-core AVX2 machine the project trains on (docs/model.md): a width-192 variant with a
+  /// 256-wide PFE cost 0.47 s per training sample; this one trains at ~3× the rate.
   static Config tiny() {
     Config c;
     c.points = 2048;
-    c.scales = {{128, 32, 192}, {64, 8, 192}, {16, 8, 192}};
+    c.scales = {{128, 32, 128}, {64, 8, 128}, {16, 8, 128}};
     c.depth = 4;
     c.heads = 4;
-    c.pointnet_a = 64;
-    c.pointnet_b = 128;
-    c.pointnet_c = 256;
+    c.pointnet_a = 32;
+    c.pointnet_b = 64;
+    c.pointnet_c = 128;
     c.pos_hidden = 64;
-    c.pfe_dims = {256, 128};
+    c.pfe_dims = {128, 128};
     c.head_hidden = 128;
     return c;
   }

@@ -1,0 +1,21 @@
+# gmap-train: training and evaluation of GMAP's networks (CLI11).
+find_package(CLI11 QUIET CONFIG)
+if(NOT CLI11_FOUND)
+  message(STATUS "gmap: gmap-train skipped (needs CLI11)")
+  return()
+endif()
+add_executable(gmap-train main.cpp)
+target_link_libraries(gmap-train PRIVATE gmap::gmap CLI11::CLI11)
+target_compile_options(gmap-train PRIVATE -Wall -Wextra)
+# The GEMMs dominate training: build the tool for this machine's vector units when the compiler
+# can (the AVX-512 paths of backend::Cpu where the CPU has them).
+option(GMAP_TRAIN_NATIVE "Build gmap-train with -march=native" ON)
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag(-march=native GMAP_TRAIN_MARCH_NATIVE)
+if(GMAP_TRAIN_MARCH_NATIVE AND GMAP_TRAIN_NATIVE)
+  target_compile_options(gmap-train PRIVATE -march=native -Wno-maybe-uninitialized
+                         -Wno-uninitialized -Wno-array-bounds)
+endif()
+if(GMAP_INSTALL)
+  install(TARGETS gmap-train RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()

@@ -1,0 +1,175 @@
+/// @file
+/// gmap-train eval: the paper's Table 1 metrics of a weights file on a dataset split, written as
+/// Markdown and CSV (atomically). Segmentation: per sample, the mean over the true labels
+/// (static and every visible part) of the IoU with the predicted instance matched to it
+/// (greedy by IoU, one prediction per true label), averaged over samples. Joint parameters:
+/// Para-Net on the true part masks (the paper's Para-Net is conditioned on the selected part),
+/// revolute orientation (°), position (axis-point to true axis line, normalized cloud units),
+/// state (|Δs|·L in °), prismatic orientation (°) and state (|Δs|, normalized), type accuracy.
+#pragma once
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "data_loader.hpp"
+#include "gmap/metrics/joint_errors.hpp"
+#include "gmap/model/gmap.hpp"
+
+namespace gmap_train {
+
+struct EvalOptions {
+  std::filesystem::path weights;
+  std::vector<std::string> data;
+  std::string split = "test";
+  std::filesystem::path out;
+  std::string title = "GMAP evaluation";
+  std::string categories;  ///< comma separated; empty: all
+};
+
+/// Running means of one table.
+struct EvalTable {
+  double miou = 0, rev_ori = 0, rev_pos = 0, rev_state = 0, pri_ori = 0, pri_state = 0, type = 0;
+  long samples = 0, revolute = 0, prismatic = 0, joints = 0;
+};
+
+/// Greedy IoU matching of predicted instances to true labels; the sample's mIoU.
+inline double sample_miou(const std::vector<int>& pred, const std::vector<int>& truth) {
+  int P = 0, T = 0;
+  for (int p : pred) P = std::max(P, p);
+  for (int t : truth) T = std::max(T, t);
+  std::vector<std::vector<long>> inter(std::size_t(T + 1), std::vector<long>(std::size_t(P + 1)));
+  std::vector<long> np(std::size_t(P + 1)), nt(std::size_t(T + 1));
+  for (std::size_t i = 0; i < pred.size(); ++i) {
+    ++inter[std::size_t(truth[i])][std::size_t(pred[i])];
+    ++np[std::size_t(pred[i])];
+    ++nt[std::size_t(truth[i])];
+  }
+  struct Pair {
+    double iou;
+    int t, p;
+  };
+  std::vector<Pair> pairs;
+  for (int t = 0; t <= T; ++t)
+    for (int p = 0; p <= P; ++p) {
+      if ((t == 0) != (p == 0)) continue;  // static matches static only
+      const long u =
+          nt[std::size_t(t)] + np[std::size_t(p)] - inter[std::size_t(t)][std::size_t(p)];
+      if (u > 0) pairs.push_back({double(inter[std::size_t(t)][std::size_t(p)]) / double(u), t, p});
+    }
+  std::sort(pairs.begin(), pairs.end(), [](const Pair& a, const Pair& b) { return a.iou > b.iou; });
+  std::vector<double> best(std::size_t(T + 1), 0.0);
+  std::vector<bool> tused(std::size_t(T + 1)), pused(std::size_t(P + 1));
+  for (const auto& q : pairs)
+    if (!tused[std::size_t(q.t)] && !pused[std::size_t(q.p)]) {
+      tused[std::size_t(q.t)] = pused[std::size_t(q.p)] = true;
+      best[std::size_t(q.t)] = q.iou;
+    }
+  double s = 0;
+  int n = 0;
+  for (int t = 0; t <= T; ++t)
+    if (nt[std::size_t(t)] > 0) s += best[std::size_t(t)], ++n;
+  return n ? s / n : 1.0;
+}
+
+/// Evaluates one weights file; returns the table (also written to out.md and out.csv).
+inline EvalTable evaluate(const EvalOptions& o) {
+  auto net = gmap::model::Gmap<float>::from_file(o.weights);
+  net.train(false);
+  const auto& cfg = net.config();
+  const auto samples = list_samples(o.data, o.split);
+  EvalTable t;
+  std::map<std::string, EvalTable> per_category;
+  Augment none;
+  none.enabled = false;
+  for (const auto& path : samples) {
+    const gmap::io::SampleRecord r = gmap::io::read_sample(path);
+    if (!o.categories.empty() &&
+        ("," + o.categories + ",").find("," + r.category + ",") == std::string::npos)
+      continue;
+    std::mt19937_64 rng(0);
+    const Example ex =
+        make_example(r, std::max<Eigen::Index>(cfg.points, r.points.rows()), cfg, none, rng);
+    const gmap::PointCloud<float> cloud = ex.frame.to_input(ex.Y);
+    const auto seg = net.segment(cloud);
+    EvalTable* tabs[2] = {&t, &per_category[r.category]};
+    const double miou = sample_miou(seg.part_label, ex.labels);
+    std::vector<gmap::Joint<float>> joints;
+    if (!ex.kappas.empty()) {
+      gmap::model::SegmentationOutput<float> truth = seg;
+      truth.part_label = ex.labels;
+      joints = net.estimate_joints(truth, ex.kappas);
+    }
+    for (EvalTable* tab : tabs) {
+      tab->miou += miou;
+      ++tab->samples;
+      for (std::size_t k = 0; k < joints.size(); ++k) {
+        const auto& p = joints[k];
+        const auto& g = ex.joints[k];
+        ++tab->joints;
+        tab->type += p.type == g.type;
+        const double ori = gmap::metrics::axis_angle_error_deg(p.axis, g.axis);
+        const double ds = std::abs(double(p.state) - double(g.state));
+        if (g.type == gmap::JointType::revolute) {
+          ++tab->revolute;
+          tab->rev_ori += ori;
+          tab->rev_pos +=
+              gmap::metrics::axis_position_error(p.origin, g.origin, g.axis) / ex.frame.scale;
+          tab->rev_state += ds * double(g.range) * 180.0 / M_PI;
+        } else {
+          ++tab->prismatic;
+          tab->pri_ori += ori;
+          tab->pri_state += ds;
+        }
+      }
+    }
+  }
+  auto finish = [](EvalTable& x) {
+    if (x.samples) x.miou /= double(x.samples);
+    if (x.revolute)
+      x.rev_ori /= double(x.revolute), x.rev_pos /= double(x.revolute),
+          x.rev_state /= double(x.revolute);
+    if (x.prismatic) x.pri_ori /= double(x.prismatic), x.pri_state /= double(x.prismatic);
+    if (x.joints) x.type /= double(x.joints);
+  };
+  finish(t);
+  for (auto& [k, v] : per_category) finish(v);
+  std::ostringstream md, csv;
+  auto row = [&](const std::string& name, const EvalTable& x) {
+    char b[512];
+    std::snprintf(b, sizeof b, "| %s | %ld | %.1f | %.2f | %.3f | %.2f | %.2f | %.3f | %.1f |\n",
+                  name.c_str(), x.samples, 100 * x.miou, x.rev_ori, x.rev_pos, x.rev_state,
+                  x.pri_ori, x.pri_state, 100 * x.type);
+    md << b;
+    csv << name << ',' << x.samples << ',' << 100 * x.miou << ',' << x.rev_ori << ',' << x.rev_pos
+        << ',' << x.rev_state << ',' << x.pri_ori << ',' << x.pri_state << ',' << 100 * x.type
+        << '\n';
+  };
+  md << "# " << o.title << "\n\nweights: `" << o.weights.filename().string() << "`, split: `"
+     << o.split << "`\n\n| set | samples | mIoU % | rev. ori ° | rev. pos | rev. state ° | "
+     << "pris. ori ° | pris. state | type acc % |\n|---|---|---|---|---|---|---|---|---|\n";
+  csv << "set,samples,miou,rev_ori_deg,rev_pos,rev_state_deg,pris_ori_deg,pris_state,type_acc\n";
+  row("all", t);
+  for (const auto& [k, v] : per_category) row(k, v);
+  auto write = [](const std::filesystem::path& p, const std::string& text) {
+    const auto tmp = p.string() + ".tmp";
+    {
+      std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+      f << text;
+      if (!f.flush())
+        gmap::detail::raise<gmap::runtime_error>("gmap-train eval", "cannot write ", tmp);
+    }
+    std::filesystem::rename(tmp, p);
+  };
+  if (!o.out.parent_path().empty()) std::filesystem::create_directories(o.out.parent_path());
+  write(o.out.string() + ".md", md.str());
+  write(o.out.string() + ".csv", csv.str());
+  std::fputs(md.str().c_str(), stdout);
+  return t;
+}
+
+}  // namespace gmap_train

@@ -1,0 +1,80 @@
+// gmap-train: trains GMAP's networks on GMAP-layout datasets (gmap-data), in C++ on the CPU.
+//   gmap-train seg  --data DIR [--data DIR2] --out RUN [--steps N --batch B --lr LR --seed S]
+//   gmap-train para --data DIR --out RUN --init RUN/model.safetensors   (Para-Net only)
+//   gmap-train eval --weights W --data DIR --split test --out REPORT     (Markdown + CSV)
+// Every run folder holds checkpoint.safetensors (resume with --resume), log.csv and, at the end,
+// model.safetensors. See apps/gmap_train/README.md.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+
+#include "evaluate.hpp"
+#include "finetune.hpp"
+
+namespace {
+
+void add_common(CLI::App* c, gmap_train::FinetuneOptions& o, std::string& config) {
+  c->add_option("--data", o.data, "dataset folder(s) written by gmap-data")->required();
+  c->add_option("--split", o.split, "split file to train on (train, val, test, all)");
+  c->add_option("--out", o.out, "run folder (checkpoint, log.csv, model.safetensors)")->required();
+  c->add_option("--init", o.init, "weights to start from (pre-trained trunk or a seg run)");
+  c->add_option("--config", config, "tiny, base, or a Config string (key=value;...)");
+  c->add_option("--steps", o.steps, "optimizer steps");
+  c->add_option("--warmup", o.warmup, "linear warm-up steps");
+  c->add_option("--batch", o.batch, "samples per step (gradients accumulated)");
+  c->add_option("--lr", o.lr, "peak learning rate (AdamW)");
+  c->add_option("--min-lr", o.min_lr, "final learning rate of the cosine");
+  c->add_option("--weight-decay", o.weight_decay, "AdamW decoupled weight decay");
+  c->add_option("--clip", o.clip, "gradient norm clip");
+  c->add_option("--seed", o.seed, "seed of the weights, data order and augmentation");
+  c->add_option("--checkpoint-every", o.checkpoint_every, "steps between checkpoints");
+  c->add_option("--stop-at", o.stop_at, "stop after this step (resumable); default: --steps");
+  c->add_flag("--resume", o.resume, "continue from RUN/checkpoint.safetensors");
+  c->add_flag(
+      "--no-augment", [&](std::int64_t) { o.augment.enabled = false; }, "no augmentation");
+  c->add_flag(
+      "--quiet", [&](std::int64_t) { o.progress = false; }, "no progress line");
+}
+
+gmap::model::Config parse_config(const std::string& s) {
+  if (s == "tiny") return gmap::model::Config::tiny();
+  if (s == "base") return gmap::model::Config::base();
+  return gmap::model::Config::parse(s);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"gmap-train: train GMAP's networks (Seg-Net, Para-Net) on GMAP-layout datasets"};
+  app.require_subcommand(1);
+  gmap_train::FinetuneOptions seg, para;
+  std::string seg_config = "tiny", para_config = "tiny";
+  auto* s = app.add_subcommand("seg", "fine-tune the trunk with Seg-Net and Para-Net jointly");
+  add_common(s, seg, seg_config);
+  auto* p = app.add_subcommand("para", "fine-tune the trunk with Para-Net only");
+  add_common(p, para, para_config);
+  gmap_train::EvalOptions ev;
+  auto* e = app.add_subcommand("eval", "the paper's metrics on a split (Markdown and CSV)");
+  e->add_option("--weights", ev.weights, "a model.safetensors")->required();
+  e->add_option("--data", ev.data, "dataset folder(s)")->required();
+  e->add_option("--split", ev.split, "split to evaluate (train, val, test, all)");
+  e->add_option("--out", ev.out, "report path without extension (writes .md and .csv)")->required();
+  e->add_option("--title", ev.title, "report title");
+  e->add_option("--categories", ev.categories, "only these categories (comma separated)");
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (*s) {
+      seg.config = parse_config(seg_config);
+      gmap_train::finetune(seg);
+    } else if (*p) {
+      para.config = parse_config(para_config);
+      para.seg = false;
+      gmap_train::finetune(para);
+    } else if (*e) {
+      gmap_train::evaluate(ev);
+    }
+  } catch (const std::exception& ex) {
+    std::fprintf(stderr, "gmap-train: %s\n", ex.what());
+    return 1;
+  }
+  return 0;
+}
