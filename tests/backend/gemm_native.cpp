@@ -1,7 +1,9 @@
 // The AVX-512 GEMM (backend/detail/sgemm_avx512.hpp), compiled with -march=native: checked
 // against a naive double-accumulating oracle over many shapes (edges of every blocking size),
 // all four transpose combinations, alpha/beta, and strided sub-blocks; then through
-// backend::Cpu::gemm with Eigen blocks, column-major operands and the threaded split.
+// backend::Cpu::gemm with Eigen blocks, column-major operands and the threaded split. The AVX2 +
+// FMA GEMM (backend/detail/sgemm_avx2.hpp, the path of targets without AVX-512) gets the same
+// checks on its own blocking edges, plus backend::Reference on odd shapes.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -68,6 +70,22 @@ template <class MC>
 }
 
 }  // namespace
+
+// Oracle of the fused store (both SIMD GEMMs): C = oracle + bias + R, G = GELU(C) by std::erf.
+double gelu_d(double x) { return 0.5 * x * (1 + std::erf(x / std::sqrt(2.0))); }
+void expect_epilogue(const Mf& C, const Mf& G, const Oracle& o, const Mf& bias, const Mf& R,
+                     const std::string& what) {
+  const double eps = gmap::tol<float>::eps();
+  for (Idx i = 0; i < C.rows(); ++i)
+    for (Idx j = 0; j < C.cols(); ++j) {
+      const double c = o.value(i, j) + double(bias(0, j)) + double(R(i, j));
+      const double bc = o.bound(i, j) + 2 * eps * (std::abs(c) + 1);
+      ASSERT_LE(std::abs(double(C(i, j)) - c), bc) << what << " C(" << i << "," << j << ")";
+      // GELU' ≤ 1.13; the float erf is good to a few ulp of 1 + erf.
+      const double g = gelu_d(c), bg = 1.2 * bc + 8 * eps * (std::abs(c) + 1);
+      ASSERT_LE(std::abs(double(G(i, j)) - g), bg) << what << " G(" << i << "," << j << ")";
+    }
+}
 
 #if defined(GMAP_HAS_SGEMM_AVX512)
 namespace sg = gmap::detail::avx512;
@@ -182,20 +200,6 @@ TEST(SgemmAvx512, ZeroDepthScalesC) {
 // std::erf), for one depth pass, several (k > kKC) and edge tiles; R and G with their own row
 // strides; then k = 0 (only bias + R) and the threaded backend::Cpu::linear_epilogue split both
 // ways (by columns: n > m; by rows: m > n).
-double gelu_d(double x) { return 0.5 * x * (1 + std::erf(x / std::sqrt(2.0))); }
-void expect_epilogue(const Mf& C, const Mf& G, const Oracle& o, const Mf& bias, const Mf& R,
-                     const std::string& what) {
-  const double eps = gmap::tol<float>::eps();
-  for (Idx i = 0; i < C.rows(); ++i)
-    for (Idx j = 0; j < C.cols(); ++j) {
-      const double c = o.value(i, j) + double(bias(0, j)) + double(R(i, j));
-      const double bc = o.bound(i, j) + 2 * eps * (std::abs(c) + 1);
-      ASSERT_LE(std::abs(double(C(i, j)) - c), bc) << what << " C(" << i << "," << j << ")";
-      // GELU' ≤ 1.13; the float erf is good to a few ulp of 1 + erf.
-      const double g = gelu_d(c), bg = 1.2 * bc + 8 * eps * (std::abs(c) + 1);
-      ASSERT_LE(std::abs(double(G(i, j)) - g), bg) << what << " G(" << i << "," << j << ")";
-    }
-}
 
 TEST(SgemmAvx512, EpilogueBiasResidualGeluMatchOracle) {
   if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
@@ -383,6 +387,229 @@ TEST(CpuLinearEpilogue, ThreadedSplitsMatchOracle) {
   }
 }
 #endif  // GMAP_HAS_SGEMM_AVX512
+
+// ---- The AVX2 + FMA GEMM (backend/detail/sgemm_avx2.hpp), compiled where the target has AVX2
+// and FMA but not AVX-512: the same oracle checks, on the edges of its own blocking (micro-tile
+// 6 × 16, kMC = 144, kKC = 256), plus backend::Reference on prime shapes through backend::Cpu.
+#if defined(GMAP_HAS_SGEMM_AVX2)
+namespace sg2 = gmap::detail::avx2;
+
+// Raw pointer API on strided sub-blocks of larger matrices: every shape on both sides of the
+// micro-tile, the packing blocks and tiny sizes, all four transposes, alpha and beta.
+TEST(SgemmAvx2, MatchesOracleOverShapesTransposesAndStrides) {
+  std::mt19937 rng(42);
+  const int edges[] = {1,  2,  3,  5,  6,  7,   11,  13,  15,  16,  17,  31, 32,
+                       33, 47, 63, 64, 65, 143, 144, 145, 255, 256, 257, 300};
+  std::uniform_int_distribution<int> pick(0, int(std::size(edges)) - 1);
+  const float alphas[] = {1.0f, -0.75f, 2.0f};
+  const float betas[] = {0.0f, 1.0f, -0.5f};
+  int cases = 0;
+  for (int trial = 0; trial < 320; ++trial) {
+    const Idx m = edges[pick(rng)], n = edges[pick(rng)], k = edges[pick(rng)];
+    if (double(m) * n * k > 4e6) continue;  // keep the double oracle quick
+    const bool ta = trial & 1, tb = trial & 2;
+    const float alpha = alphas[trial % 3], beta = betas[(trial / 3) % 3];
+    Mf Abig((ta ? k : m) + 3, (ta ? m : k) + 5), Bbig((tb ? n : k) + 2, (tb ? k : n) + 7);
+    Mf Cbig(m + 4, n + 9);
+    fill(Abig, rng);
+    fill(Bbig, rng);
+    fill(Cbig, rng);
+    if (beta == 0.0f) Cbig.setConstant(std::numeric_limits<float>::quiet_NaN());
+    const Mf Cbefore = Cbig;
+    auto A = Abig.block(1, 2, ta ? k : m, ta ? m : k);
+    auto B = Bbig.block(2, 3, tb ? n : k, tb ? k : n);
+    auto C = Cbig.block(3, 4, m, n);
+    const Oracle o = oracle(A, ta, B, tb, alpha, beta, C);
+    const Idx lda = Abig.cols(), ldb = Bbig.cols();
+    sg2::sgemm(m, n, k, alpha, A.data(), ta ? 1 : lda, ta ? lda : 1, B.data(), tb ? 1 : ldb,
+               tb ? ldb : 1, beta, C.data(), Cbig.cols());
+    ASSERT_TRUE(close(C, o)) << "m=" << m << " n=" << n << " k=" << k << " ta=" << ta
+                             << " tb=" << tb << " alpha=" << alpha << " beta=" << beta;
+    for (Idx i = 0; i < Cbig.rows(); ++i)
+      for (Idx j = 0; j < Cbig.cols(); ++j)
+        if (i < 3 || i >= 3 + m || j < 4 || j >= 4 + n) {
+          ASSERT_EQ(std::memcmp(&Cbig(i, j), &Cbefore(i, j), sizeof(float)), 0)
+              << "wrote outside C at " << i << "," << j;
+        }
+    ++cases;
+  }
+  EXPECT_GT(cases, 200);
+}
+
+TEST(SgemmAvx2, GeneralStridesAndZeroDepth) {
+  std::mt19937 rng(5);
+  const Idx m = 29, n = 37, k = 41;
+  Mf Abig(2 * m, 3 * k), Bbig(2 * k, 2 * n), C(m, n);
+  fill(Abig, rng);
+  fill(Bbig, rng);
+  fill(C, rng);
+  Eigen::Map<const Mf, 0, Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>> A(
+      Abig.data(), m, k, Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>(2 * Abig.cols(), 3));
+  Eigen::Map<const Mf, 0, Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>> B(
+      Bbig.data(), k, n, Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>(2 * Bbig.cols(), 2));
+  const Oracle o = oracle(A, false, B, false, 1.5f, 0.25f, C);
+  sg2::sgemm(m, n, k, 1.5f, Abig.data(), 2 * Abig.cols(), 3, Bbig.data(), 2 * Bbig.cols(), 2, 0.25f,
+             C.data(), n);
+  EXPECT_TRUE(close(C, o));
+  Mf Z = Mf::Constant(3, 4, 2.0f);
+  sg2::sgemm(3, 4, 0, 1.0f, nullptr, 0, 1, nullptr, 4, 1, 0.5f, Z.data(), 4);
+  EXPECT_TRUE((Z.array() == 1.0f).all());
+  Z.setConstant(std::numeric_limits<float>::quiet_NaN());
+  sg2::sgemm(3, 4, 0, 1.0f, nullptr, 0, 1, nullptr, 4, 1, 0.0f, Z.data(), 4);
+  EXPECT_TRUE((Z.array() == 0.0f).all());
+}
+
+// The fused store: C = A·Bᵀ + bias + R and G = GELU(C), one and several depth passes, edges.
+TEST(SgemmAvx2, EpilogueBiasResidualGeluMatchOracle) {
+  std::mt19937 rng(21);
+  for (auto [m, n, k] : {std::tuple<Idx, Idx, Idx>{6, 16, 256},
+                         {7, 17, 257},
+                         {50, 77, 300},
+                         {1, 1, 1},
+                         {100, 40, 600},
+                         {151, 64, 33},
+                         {7, 100, 5}}) {
+    Mf A(m, k), W(n, k), bias(1, n), R(m, n + 3), C(m, n), G(m, n + 5);
+    fill(A, rng);
+    fill(W, rng);
+    fill(bias, rng);
+    fill(R, rng);
+    C.setConstant(std::numeric_limits<float>::quiet_NaN());  // beta = 0 must not read C
+    const Oracle o = oracle(A, false, W, true, 1.0f, 0.0f, C);
+    const sg2::Epilogue ep{bias.data(), R.data(), R.cols(), G.data(), G.cols()};
+    sg2::sgemm(m, n, k, 1.0f, A.data(), k, 1, W.data(), 1, k, 0.0f, C.data(), n, ep);
+    expect_epilogue(
+        C, G.leftCols(n), o, bias, R.leftCols(n),
+        "m=" + std::to_string(m) + " n=" + std::to_string(n) + " k=" + std::to_string(k));
+  }
+  Mf bias(1, 5), R(3, 5), C(3, 5), G(3, 5);
+  fill(bias, rng);
+  fill(R, rng);
+  sg2::sgemm(3, 5, 0, 1.0f, nullptr, 0, 1, nullptr, 1, 0, 0.0f, C.data(), 5,
+             sg2::Epilogue{bias.data(), R.data(), 5, G.data(), 5});
+  const Mf A0(3, 0), W0(5, 0);
+  expect_epilogue(C, G, oracle(A0, false, W0, true, 1.0f, 0.0f, C), bias, R, "k=0");
+}
+
+// Epilogue::a_sums on a transposed A (the weight gradient), a row-major A, general strides, the
+// in-place path (n ≤ 64) and alpha = 0.
+TEST(SgemmAvx2, RowSumsOfAMatchDouble) {
+  std::mt19937 rng(24);
+  for (auto [m, n, k] : {std::tuple<Idx, Idx, Idx>{384, 200, 517},
+                         {13, 40, 70},
+                         {150, 100, 33},
+                         {1, 1, 1},
+                         {7, 64, 5}}) {
+    Mf dy(k, m), x(k, n), start(1, m);
+    fill(dy, rng);
+    fill(x, rng);
+    fill(start, rng);
+    for (int layout = 0; layout < 3; ++layout) {
+      Mf storage = layout == 0 ? dy : layout == 1 ? Mf(dy.transpose()) : Mf(k, 2 * m);
+      if (layout == 2)
+        for (Idx p = 0; p < k; ++p)
+          for (Idx i = 0; i < m; ++i) storage(p, 2 * i) = dy(p, i);
+      const Idx rs = layout == 0 ? 1 : layout == 1 ? k : 2;
+      const Idx cs = layout == 0 ? m : layout == 1 ? 1 : 2 * m;
+      for (float alpha : {1.0f, 0.0f}) {
+        Mf C = Mf::Zero(m, n), sums = start;
+        sg2::Epilogue ep;
+        ep.a_sums = sums.data();
+        sg2::sgemm(m, n, k, alpha, storage.data(), rs, cs, x.data(), n, 1, 0.0f, C.data(), n, ep);
+        if (alpha != 0.0f) {
+          EXPECT_TRUE(close(C, oracle(dy, true, x, false, 1.0f, 0.0f, C)));
+        }
+        for (Idx i = 0; i < m; ++i) {
+          double e = double(start(0, i)), mag = std::abs(e);
+          for (Idx p = 0; p < k; ++p) {
+            e += double(dy(p, i));
+            mag += std::abs(double(dy(p, i)));
+          }
+          ASSERT_LE(std::abs(double(sums(0, i)) - e), double(k + 2) * gmap::tol<float>::eps() * mag)
+              << "m=" << m << " layout " << layout << " alpha " << alpha << " row " << i;
+        }
+      }
+    }
+  }
+}
+
+// What the layers call: backend::Cpu's threaded Linear backward, weight gradient and fused
+// epilogue, each split both ways (by columns: the wider side; by rows).
+TEST(SgemmAvx2, CpuLinearPathsMatchOracle) {
+  using Cpu = gmap::backend::Cpu;
+  std::mt19937 rng(22);
+  for (auto [o, in, n] :
+       {std::tuple<Idx, Idx, Idx>{100, 300, 128}, {300, 100, 128}, {64, 96, 500}, {7, 5, 3}}) {
+    Mf dy(n, o), x(n, in), W(o, in), dW(o, in), db(1, o), dx(3, 3);
+    fill(dy, rng);
+    fill(x, rng);
+    fill(W, rng);
+    fill(dW, rng);
+    fill(db, rng);
+    const Mf db0 = db;
+    const Oracle want_dw = oracle(dy, true, x, false, 1.0f, 1.0f, dW);
+    Cpu::linear_backward(dy, x, W, dx, dW, &db);
+    ASSERT_EQ(dx.rows(), n);
+    ASSERT_EQ(dx.cols(), in);
+    EXPECT_TRUE(close(dx, oracle(dy, false, W, false, 1.0f, 0.0f, dx))) << "o=" << o;
+    EXPECT_TRUE(close(dW, want_dw)) << "o=" << o;
+    const Mf db_want = db0 + dy.colwise().sum();
+    EXPECT_LE((db - db_want).cwiseAbs().maxCoeff(), float(n + 2) * gmap::tol<float>::eps() * 4);
+  }
+  for (auto [m, n, k] : {std::tuple<Idx, Idx, Idx>{200, 300, 40}, {300, 100, 80}, {5, 3, 2}}) {
+    Mf X(m, k), W(n, k), b(1, n), R(m, n), Y, G;
+    fill(X, rng);
+    fill(W, rng);
+    fill(b, rng);
+    fill(R, rng);
+    Cpu::linear_epilogue(X, W, &b, &R, Y, &G);
+    expect_epilogue(Y, G, oracle(X, false, W, true, 1.0f, 0.0f, Y), b, R,
+                    "linear_epilogue m=" + std::to_string(m));
+  }
+}
+
+// backend::Cpu::gemm (AVX2 path for float) against backend::Reference on odd shapes: 1 × 1,
+// primes, sizes that are no multiple of any block, every transpose, alpha and beta, threaded.
+TEST(SgemmAvx2, CpuGemmMatchesReferenceOnOddShapes) {
+  std::mt19937 rng(31);
+  for (auto [m, n, k] : {std::tuple<Idx, Idx, Idx>{1, 1, 1},
+                         {1, 7, 3},
+                         {7, 1, 11},
+                         {13, 17, 19},
+                         {97, 89, 83},
+                         {211, 199, 263},
+                         {601, 37, 257},
+                         {23, 509, 131}})
+    for (int ta = 0; ta < 2; ++ta)
+      for (int tb = 0; tb < 2; ++tb)
+        for (auto [alpha, beta] :
+             {std::pair<float, float>{1.0f, 0.0f}, {-0.5f, 1.0f}, {2.0f, 0.3f}}) {
+          Mf A = ta ? Mf(k, m) : Mf(m, k), B = tb ? Mf(n, k) : Mf(k, n), C0(m, n);
+          fill(A, rng);
+          fill(B, rng);
+          fill(C0, rng);
+          Mf Cr = C0, Cc = C0;
+          gmap::backend::Reference::gemm(A, bool(ta), B, bool(tb), alpha, beta, Cr);
+          gmap::backend::Cpu::gemm(A, bool(ta), B, bool(tb), alpha, beta, Cc);
+          const Oracle o = oracle(A, ta, B, tb, alpha, beta, C0);
+          EXPECT_TRUE(close(Cc, o)) << m << "x" << n << "x" << k << " ta=" << ta << " tb=" << tb;
+          // Reference accumulates in float too: both within twice the oracle's bound of it.
+          EXPECT_LE((Cc - Cr).cwiseAbs().maxCoeff(), 2 * o.bound.maxCoeff() + 1e-30)
+              << m << "x" << n << "x" << k << " ta=" << ta << " tb=" << tb;
+        }
+}
+#endif  // GMAP_HAS_SGEMM_AVX2
+
+// This binary is built with -march=native: on an AVX2 + FMA machine without AVX-512,
+// backend::Cpu must take the AVX2 path.
+TEST(SgemmAvx2, CompiledInWhenTheCpuHasIt) {
+  if (__builtin_cpu_supports("avx512f") || !__builtin_cpu_supports("avx2") ||
+      !__builtin_cpu_supports("fma"))
+    GTEST_SKIP() << "not an AVX2 + FMA CPU without AVX-512";
+#if !defined(GMAP_HAS_SGEMM_AVX2)
+  ADD_FAILURE() << "-march=native on an AVX2 + FMA CPU but GMAP_HAS_SGEMM_AVX2 is not defined";
+#endif
+}
 
 // This binary is built with -march=native: on an AVX-512 machine backend::Cpu must take the
 // AVX-512 path (otherwise the tests above would be vacuous).

@@ -1,7 +1,8 @@
 /// @file
 /// backend::Cpu: vectorized, cache-blocked products plus gmap's persistent thread pool. The
 /// default backend. float products go through gmap's packed AVX-512 GEMM when the target has
-/// AVX-512 (backend/detail/sgemm_avx512.hpp); everything else through Eigen's GEMM.
+/// AVX-512 (backend/detail/sgemm_avx512.hpp), else through its AVX2 + FMA GEMM when the target
+/// has those (backend/detail/sgemm_avx2.hpp); everything else through Eigen's GEMM.
 #pragma once
 
 #include <Eigen/Core>
@@ -9,15 +10,31 @@
 #include <type_traits>
 
 #include "gmap/backend/backend.hpp"
+#include "gmap/backend/detail/sgemm_avx2.hpp"
 #include "gmap/backend/detail/sgemm_avx512.hpp"
 #include "gmap/core/error.hpp"
 #include "gmap/core/parallel.hpp"
 
+// The packed float GEMM backend::Cpu drives: AVX-512 where the target has it, else AVX2 + FMA.
+// Both namespaces offer the same sgemm, kMR, kNR and Epilogue (bias, residual, ldr, gelu, ldg,
+// a_sums, at()), so the threaded split below is written once.
+#if defined(GMAP_HAS_SGEMM_AVX512)
+#define GMAP_HAS_SGEMM_SIMD 1
+namespace gmap::detail {
+namespace sgemm_simd = avx512;
+}  // namespace gmap::detail
+#elif defined(GMAP_HAS_SGEMM_AVX2)
+#define GMAP_HAS_SGEMM_SIMD 1
+namespace gmap::detail {
+namespace sgemm_simd = avx2;
+}  // namespace gmap::detail
+#endif
+
 namespace gmap::backend {
 
 /// Fast CPU backend. float products with direct-access operands (matrices, blocks, Refs) go
-/// through the packed AVX-512 GEMM where available; other products through Eigen's GEMM
-/// (noalias, no temporaries). Loops go through gmap::ThreadPool::global() (size:
+/// through the packed AVX-512 or AVX2 + FMA GEMM where available; other products through Eigen's
+/// GEMM (noalias, no temporaries). Loops go through gmap::ThreadPool::global() (size:
 /// GMAP_NUM_THREADS or the hardware).
 struct Cpu {
   static constexpr const char* name = "cpu";
@@ -39,7 +56,7 @@ struct Cpu {
                     (transpose_b ? B.cols() : B.rows()) == k &&
                     (transpose_b ? B.rows() : B.cols()) == n,
                 "Cpu::gemm: shape mismatch");
-#if defined(GMAP_HAS_SGEMM_AVX512)
+#if defined(GMAP_HAS_SGEMM_SIMD)
     using DA = std::remove_cvref_t<DerivedA>;
     using DB = std::remove_cvref_t<DerivedB>;
     using DC = std::remove_cvref_t<DerivedC>;
@@ -81,13 +98,13 @@ struct Cpu {
   }
 
   /// C = op(A)·op(B) + 1·bias (bias: 1 × n, added to every row; Linear's x·Wᵀ + b). With the
-  /// AVX-512 GEMM the bias is added in the micro-kernel's store, so C is written once.
+  /// packed SIMD GEMM the bias is added in the micro-kernel's store, so C is written once.
   template <class Scalar, class DerivedA, class DerivedB, class DerivedBias, class DerivedC>
   static void gemm_bias(const Eigen::MatrixBase<DerivedA>& A, bool transpose_a,
                         const Eigen::MatrixBase<DerivedB>& B, bool transpose_b,
                         const Eigen::MatrixBase<DerivedBias>& bias, DerivedC&& C) {
     GMAP_ASSERT(bias.rows() == 1 && bias.cols() == C.cols(), "Cpu::gemm_bias: bias shape");
-#if defined(GMAP_HAS_SGEMM_AVX512)
+#if defined(GMAP_HAS_SGEMM_SIMD)
     using DA = std::remove_cvref_t<DerivedA>;
     using DB = std::remove_cvref_t<DerivedB>;
     using DV = std::remove_cvref_t<DerivedBias>;
@@ -111,7 +128,7 @@ struct Cpu {
                        transpose_a ? A.rowStride() : A.colStride(), B.derived().data(),
                        transpose_b ? B.colStride() : B.rowStride(),
                        transpose_b ? B.rowStride() : B.colStride(), 0.0f, C.data(), C.rowStride(),
-                       detail::avx512::Epilogue{bias.derived().data()});
+                       detail::sgemm_simd::Epilogue{bias.derived().data()});
         return;
       }
     }
@@ -139,7 +156,7 @@ struct Cpu {
       C.noalias() += alpha * A.transpose() * B.transpose();
   }
 
-#if defined(GMAP_HAS_SGEMM_AVX512)
+#if defined(GMAP_HAS_SGEMM_SIMD)
   /// Y = X·Wᵀ + 1·b (+ R) for row-major float matrices (X: N × I, W: O × I, b: 1 × O or null,
   /// R: N × O or null) and, when G is not null, G = GELU(Y) from the same store (Y keeps the
   /// pre-activation): the fused epilogues of nn::Mlp (fc1 + GELU) and nn::TransformerBlock
@@ -153,8 +170,8 @@ struct Cpu {
                 "Cpu::linear_epilogue: shape mismatch or aliasing");
     if (Y.rows() != m || Y.cols() != n) Y.resize(m, n);
     if (G && (G->rows() != m || G->cols() != n)) G->resize(m, n);
-    const detail::avx512::Epilogue ep{b ? b->data() : nullptr, R ? R->data() : nullptr, n,
-                                      G ? G->data() : nullptr, n};
+    const detail::sgemm_simd::Epilogue ep{b ? b->data() : nullptr, R ? R->data() : nullptr, n,
+                                          G ? G->data() : nullptr, n};
     sgemm_threaded(m, n, k, 1.0f, X.data(), k, 1, W.data(), 1, k, 0.0f, Y.data(), n, ep);
   }
 
@@ -167,23 +184,23 @@ struct Cpu {
     GMAP_ASSERT(x.rows() == n && dW.rows() == o && dW.cols() == in &&
                     (!db || (db->rows() == 1 && db->cols() == o)),
                 "Cpu::linear_weight_grad: shape mismatch");
-    detail::avx512::Epilogue ep;
+    detail::sgemm_simd::Epilogue ep;
     ep.a_sums = db ? db->data() : nullptr;
     sgemm_threaded(o, in, n, 1.0f, dy.data(), 1, o, x.data(), in, 1, 1.0f, dW.data(), in, ep);
   }
 
   /// Micro-tiles along the side of C that sgemm_threaded splits (the larger one).
   static std::ptrdiff_t split_tiles(std::ptrdiff_t m, std::ptrdiff_t n) {
-    namespace sg = detail::avx512;
+    namespace sg = detail::sgemm_simd;
     return n >= m ? (n + sg::kNR - 1) / sg::kNR : (m + sg::kMR - 1) / sg::kMR;
   }
 
-  /// The AVX-512 GEMM split over the pool; see detail::avx512::sgemm for the arguments.
+  /// The packed SIMD GEMM split over the pool; see detail::avx512::sgemm for the arguments.
   static void sgemm_threaded(std::ptrdiff_t m, std::ptrdiff_t n, std::ptrdiff_t k, float alpha,
                              const float* a, std::ptrdiff_t ars, std::ptrdiff_t acs, const float* b,
                              std::ptrdiff_t brs, std::ptrdiff_t bcs, float beta, float* c,
-                             std::ptrdiff_t ldc, const detail::avx512::Epilogue& ep = {}) {
-    namespace sg = detail::avx512;
+                             std::ptrdiff_t ldc, const detail::sgemm_simd::Epilogue& ep = {}) {
+    namespace sg = detail::sgemm_simd;
     const unsigned threads = ThreadPool::global().threads();
     if (threads == 1 || double(m) * double(n) * double(k) < parallel_min_mnk) {
       sg::sgemm(m, n, k, alpha, a, ars, acs, b, brs, bcs, beta, c, ldc, ep);
@@ -203,8 +220,8 @@ struct Cpu {
                          std::ptrdiff_t n, std::ptrdiff_t k, float alpha, const float* a,
                          std::ptrdiff_t ars, std::ptrdiff_t acs, const float* b, std::ptrdiff_t brs,
                          std::ptrdiff_t bcs, float beta, float* c, std::ptrdiff_t ldc,
-                         const detail::avx512::Epilogue& ep) {
-    namespace sg = detail::avx512;
+                         const detail::sgemm_simd::Epilogue& ep) {
+    namespace sg = detail::sgemm_simd;
     const bool by_cols = n >= m;
     const std::ptrdiff_t unit = by_cols ? sg::kNR : sg::kMR, tiles = split_tiles(m, n);
     const std::ptrdiff_t full = by_cols ? n : m;
@@ -235,7 +252,7 @@ struct Cpu {
                     &dx != &dy && &dx != &x && &dx != &W && &dx != &dW,
                 "Cpu::linear_backward: shape mismatch or aliasing");
     if (dx.rows() != n || dx.cols() != in) dx.resize(n, in);
-    detail::avx512::Epilogue sums;
+    detail::sgemm_simd::Epilogue sums;
     sums.a_sums = db ? db->data() : nullptr;
     // forward was: y = x·Wᵀ + b. dx = dy·W: (N × O)·(O × I); dW += dyᵀ·x: (O × N)·(N × I).
     const auto dx_part = [&](std::ptrdiff_t p, std::ptrdiff_t parts) {
