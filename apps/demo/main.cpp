@@ -8,11 +8,14 @@
 //      are propagated back to every point (PointNet++ 3-NN interpolation, the PFE step);
 //   3. the command ("open the left door to 80%" by default) is parsed and names a part;
 //   4. perception — the segmentation and each part's joint (type ρ, axis o, position u, state s,
-//      range L) — comes from the renderer's ground truth: no trained GMAP model ships yet, and the
-//      demo says so in its output rather than pretending; the action (pull when s' > s, push when
-//      s' < s) follows from the command before any contact is chosen;
-//   5. (steps 3–5 are gmap::Pipeline, with gmap::GroundTruthPerception as its perception policy
-//      and gmap::GeometricAffordance as its affordance policy) contact candidates on the part are
+//      range L) — comes from the shipped GMAP-Tiny weights (data/weights/gmap-tiny.safetensors:
+//      Seg-Net and Para-Net, gmap::GmapPerception), printed next to the renderer's ground truth
+//      (mIoU, axis angle, position and state errors of the commanded part); `--ground-truth`
+//      perceives with the ground truth instead, and so does the demo, saying so, when the learned
+//      perception cannot execute the command; the action (pull when s' > s, push when s' < s)
+//      follows from the command before any contact is chosen;
+//   5. (steps 3–5 are gmap::Pipeline, with the perception policy above and
+//      gmap::GeometricAffordance as its affordance policy) contact candidates on the part are
 //      scored (leverage about the axis for a hinge, front-most for a drawer: a geometric stand-in
 //      for Afford-Net's action score), the gripper approaches against the estimated surface
 //      normal, and the best candidate whose approach and articulated motion are collision-free
@@ -22,6 +25,7 @@
 // Output: out/gmap_demo.ply (cloud coloured by part, the joint axis, the gripper path) and
 // out/gmap_demo_plan.csv (t, phase, s, x, y, z, qw, qx, qy, qz in the camera frame).
 // Usage: gmap-demo [--category NAME] [--seed S] [--command TEXT] [--points N] [--out DIR]
+//                  [--weights FILE] [--ground-truth]
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <chrono>
@@ -37,6 +41,8 @@
 #include "gmap/geometry.hpp"
 #include "gmap/io/ply.hpp"
 #include "gmap/kinematics.hpp"
+#include "gmap/metrics/instance_iou.hpp"
+#include "gmap/metrics/joint_errors.hpp"
 #include "gmap/pipeline.hpp"
 #include "gmap/scene.hpp"
 #include "gmap/scene/raycast_embree.hpp"
@@ -58,6 +64,8 @@ struct Args {
   std::string command = "open the left door to 80%";
   Eigen::Index points = 8192;
   std::string out = "out";
+  std::string weights = GMAP_DEFAULT_WEIGHTS;
+  bool ground_truth = false;
 };
 
 Args parse_args(int argc, char** argv) {
@@ -78,10 +86,16 @@ Args parse_args(int argc, char** argv) {
       a.points = std::stol(value());
     else if (k == "--out")
       a.out = value();
+    else if (k == "--weights")
+      a.weights = value();
+    else if (k == "--ground-truth")
+      a.ground_truth = true;
     else if (k == "--help" || k == "-h") {
       std::printf(
           "usage: gmap-demo [--category storage_furniture|microwave|oven|dishwasher|refrigerator|"
-          "safe|table|washing_machine] [--seed S] [--command TEXT] [--points N] [--out DIR]\n");
+          "safe|table|washing_machine] [--seed S] [--command TEXT] [--points N] [--out DIR]\n"
+          "                 [--weights FILE (default %s)] [--ground-truth]\n",
+          GMAP_DEFAULT_WEIGHTS);
       std::exit(0);
     } else {
       throw gmap::invalid_argument("[gmap] gmap-demo: unknown option '" + k + "'; see --help");
@@ -152,22 +166,83 @@ int main(int argc, char** argv) {
     std::printf("    propagated %ld x %ld features back to every point (%.1f ms)\n",
                 long(features.rows()), long(features.cols()), ms_since(t0));
 
-    // 3–5. gmap::Pipeline: segmentation and joints (here the renderer's ground truth) → the
-    // commanded part κ and the action → contact candidates scored on it → the best collision-free
-    // one (FCL octree of the static points) → the eq. 18–19 plan and its collision check.
+    // 3–5. gmap::Pipeline: segmentation and joints (the shipped GMAP-Tiny weights, or the
+    // renderer's ground truth) → the commanded part κ and the action → contact candidates scored
+    // on it → the best collision-free one (FCL octree of the static points) → the eq. 18–19 plan
+    // and its collision check.
     t0 = std::chrono::steady_clock::now();
     const gmap::Command cmd = gmap::Command::parse(args.command);
-    gmap::Pipeline<double, gmap::GroundTruthPerception<double>> pipeline{
-        gmap::GroundTruthPerception<double>(sample)};
-    const auto result = pipeline.run(sample.points, cmd);
+    using Result = gmap::PipelineResult<double>;
+    Result result;
+    bool learned = false;
+    std::string fallback;
+    if (!args.ground_truth) {
+      if (!std::filesystem::exists(args.weights))
+        throw gmap::runtime_error("[gmap] gmap-demo: no weights at '" + args.weights +
+                                  "'; pass --weights FILE (gmap-train export) or --ground-truth");
+      gmap::Pipeline<double, gmap::GmapPerception<double>> learned_pipeline{
+          gmap::GmapPerception<double>(std::filesystem::path(args.weights))};
+      try {
+        result = learned_pipeline.run(sample.points, cmd);
+        learned = result.found;
+        if (!learned) fallback = "no collision-free contact on the perceived part";
+      } catch (const gmap::runtime_error& e) {
+        fallback = e.what();
+        result.segmentation = {};
+      }
+      // The learned perception next to the ground truth.
+      const auto seg = learned_pipeline.perceiver().last();
+      std::printf("[3] perception: GMAP-Tiny (%s, %ld x %ld point features, %.1f ms)\n",
+                  args.weights.c_str(), long(seg->features.rows()), long(seg->features.cols()),
+                  ms_since(t0));
+      const auto match = gmap::metrics::instance_miou(seg->part_label, sample.seg_label);
+      std::printf("    segmentation: %zu parts found, %zu true; mIoU %.1f%% against the renderer\n",
+                  seg->part_class.size(), sample.parts.size(), 100 * match.miou);
+      if (result.segmentation.part_label.size() == std::size_t(sample.points.rows())) {
+        const int kappa = int(result.part) + 1;
+        int truth = -1;  // the true part matched to the commanded instance
+        for (std::size_t t = 1; t < match.matched.size(); ++t)
+          if (match.matched[t] == kappa) truth = int(t);
+        const auto& p = result.joint;
+        std::printf("    commanded part %d (%s): %s, s = %.2f, L = %.2f\n", kappa,
+                    result.perception.parts[result.part].semantic.c_str(),
+                    p.type == gmap::JointType::revolute ? "revolute" : "prismatic", p.state,
+                    p.range);
+        if (truth > 0) {
+          const auto& g = sample.parts[std::size_t(truth - 1)].params;
+          std::printf(
+              "    vs true part %d (IoU %.2f): axis %.1f deg, position %.3f m, state %.3f "
+              "(%s)\n",
+              truth, match.iou[std::size_t(truth)],
+              gmap::metrics::axis_angle_error_deg(p.axis, g.axis),
+              g.type == gmap::JointType::revolute
+                  ? gmap::metrics::axis_position_error(p.origin, g.origin, g.axis)
+                  : 0.0,
+              std::abs(p.state - g.state), p.type == g.type ? "type right" : "type wrong");
+        } else {
+          std::printf("    it matches no true part\n");
+        }
+      }
+      if (!learned)
+        std::printf(
+            "    the learned perception cannot execute the command (%s);\n"
+            "    planning with the renderer's ground truth instead\n",
+            fallback.c_str());
+    }
+    if (!learned) {
+      gmap::Pipeline<double, gmap::GroundTruthPerception<double>> pipeline{
+          gmap::GroundTruthPerception<double>(sample)};
+      result = pipeline.run(sample.points, cmd);
+      if (args.ground_truth)
+        std::printf("[3] perception: ground truth from the renderer (--ground-truth)\n");
+    }
     const int label = int(result.part) + 1;
-    const auto& part = sample.parts[result.part];
     const gmap::Joint<double>& joint = result.joint;
-    std::printf("[3] command \"%s\" -> part %d '%s' (%s), s = %.2f -> s' = %.2f: %s\n",
-                args.command.c_str(), label, part.semantic.c_str(), part.name.c_str(), joint.state,
-                result.s_target, result.action == gmap::ContactMode::pull ? "pull" : "push");
-    std::printf(
-        "[4] perception: ground truth from the renderer (no trained GMAP model ships yet)\n");
+    const std::string semantic = result.perception.parts[result.part].semantic;
+    std::printf("[4] command \"%s\" -> part %d '%s', s = %.2f -> s' = %.2f: %s (%s perception)\n",
+                args.command.c_str(), label, semantic.c_str(), joint.state, result.s_target,
+                result.action == gmap::ContactMode::pull ? "pull" : "push",
+                learned ? "learned" : "ground-truth");
     std::printf("    joint %s, o = (%.3f %.3f %.3f), u = (%.3f %.3f %.3f), L = %.3f %s\n",
                 joint.type == gmap::JointType::revolute ? "revolute" : "prismatic", joint.axis.x(),
                 joint.axis.y(), joint.axis.z(), joint.origin.x(), joint.origin.y(),
@@ -212,7 +287,7 @@ int main(int argc, char** argv) {
     Eigen::Matrix<unsigned char, Eigen::Dynamic, 3, Eigen::RowMajor> C(P.rows(), 3);
     for (Eigen::Index i = 0; i < sample.points.rows(); ++i) {
       P.row(i) = sample.points.row(i);
-      const int l = sample.seg_label[std::size_t(i)];
+      const int l = result.segmentation.part_label[std::size_t(i)];
       if (l == label)
         C.row(i) << 230, 120, 30;
       else if (l > 0)
