@@ -130,3 +130,34 @@ TEST(BatchNorm1d, LoadParametersAndErrors) {
   EXPECT_THROW(bn.forward(gmap::RowMatrix<float>::Zero(3, 3), c), gmap::invalid_argument);
   EXPECT_THROW(bn.backward(gmap::RowMatrix<float>::Zero(3, 2), c), gmap::invalid_argument);
 }
+
+// Evaluation with the batch's own statistics (model::Config::cloud_norm): the output and the
+// gradients are the training ones, and the running statistics stay untouched.
+TEST(BatchNorm1d, EvalWithBatchStatisticsIsTrainingWithoutRunningUpdates) {
+  nn::BatchNorm1d<double> a(4), b(4);
+  gmap::test_nn::randomize(a, 7);
+  gmap::test_nn::copy_parameters(b, a);
+  a.train(true);
+  b.train(false);
+  b.eval_statistics(nn::NormStatistics::batch);
+  EXPECT_EQ(b.eval_statistics(), nn::NormStatistics::batch);
+  const Md x = random_matrix(9, 4, 8), dy = random_matrix(9, 4, 9);
+  const Md mean0 = b.running_mean(), var0 = b.running_var();
+  nn::BatchNorm1d<double>::Cache ca, cb;
+  const Md ya = a.forward(x, ca), yb = b.forward(x, cb);
+  EXPECT_LT((ya - yb).cwiseAbs().maxCoeff(), 1e-15);
+  EXPECT_EQ(Md(b.running_mean()), mean0);
+  EXPECT_EQ(Md(b.running_var()), var0);
+  EXPECT_EQ(b.num_batches_tracked(), 0.0);
+  EXPECT_NE(Md(a.running_mean()), mean0);  // training does update them
+  const Md dxa = a.backward(dy, ca), dxb = b.backward(dy, cb);
+  EXPECT_LT((dxa - dxb).cwiseAbs().maxCoeff(), 1e-14);
+  b.eval_statistics(nn::NormStatistics::batch);
+  gmap::test_nn::expect_gradients_match(b, x, fwd, 10);
+  // Running statistics again: a different output unless the running averages equal the batch's.
+  b.eval_statistics(nn::NormStatistics::running);
+  EXPECT_GT((Md(b.forward(x, cb)) - ya).cwiseAbs().maxCoeff(), 1e-3);
+  nn::BatchNorm1d<double>::Cache c1;
+  b.eval_statistics(nn::NormStatistics::batch);
+  EXPECT_THROW(b.forward(Md::Zero(1, 4), c1), gmap::invalid_argument);  // one row has no variance
+}
