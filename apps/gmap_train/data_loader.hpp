@@ -219,8 +219,9 @@ class Loader {
         if (stop_) return;
       }
       const std::int64_t i = next_++;
+      const auto& path = samples_[sample_at(i)];
+      bool failed = false;
       try {
-        const auto& path = samples_[sample_at(i)];
         const gmap::io::SampleRecord r = gmap::io::read_sample(path);
         std::mt19937_64 rng(gmap_seed(seed_, std::uint64_t(i), 2));
         Example ex = make_example(r, config_.points, config_, aug_, rng);
@@ -228,10 +229,12 @@ class Loader {
         queue_.push_back(std::move(ex));
       } catch (const std::exception& e) {
         std::lock_guard<std::mutex> l(m_);
-        error_ = e.what();
+        error_ = "cannot read the sample " + path.string() + " (" + e.what() +
+                 "); regenerate it or drop it from the split file";
+        failed = true;
       }
       cv_.notify_all();
-      if (!error_.empty()) return;
+      if (failed) return;  // error_ is read under the lock only
     }
   }
 

@@ -87,7 +87,14 @@ inline EvalTable evaluate(const EvalOptions& o) {
   Augment none;
   none.enabled = false;
   for (const auto& path : samples) {
-    const gmap::io::SampleRecord r = gmap::io::read_sample(path);
+    gmap::io::SampleRecord r;
+    try {
+      r = gmap::io::read_sample(path);
+    } catch (const std::exception& e) {
+      gmap::detail::raise<gmap::runtime_error>("gmap-train eval", "cannot read the sample ",
+                                               path.string(), " (", e.what(),
+                                               "); regenerate it or drop it from the split file");
+    }
     if (!o.categories.empty() &&
         ("," + o.categories + ",").find("," + r.category + ",") == std::string::npos)
       continue;
@@ -155,19 +162,35 @@ inline EvalTable evaluate(const EvalOptions& o) {
   csv << "set,samples,miou,rev_ori_deg,rev_pos,rev_state_deg,pris_ori_deg,pris_state,type_acc\n";
   row("all", t);
   for (const auto& [k, v] : per_category) row(k, v);
-  auto write = [](const std::filesystem::path& p, const std::string& text) {
-    const auto tmp = p.string() + ".tmp";
-    {
-      std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-      f << text;
-      if (!f.flush())
-        gmap::detail::raise<gmap::runtime_error>("gmap-train eval", "cannot write ", tmp);
-    }
-    std::filesystem::rename(tmp, p);
+  // Both reports are written to temporary files first and renamed only when both are complete,
+  // so a failed write leaves neither a .tmp nor one report without the other.
+  namespace fs = std::filesystem;
+  const fs::path md_path = o.out.string() + ".md", csv_path = o.out.string() + ".csv";
+  const fs::path md_tmp = md_path.string() + ".tmp", csv_tmp = csv_path.string() + ".tmp";
+  auto fail = [&](const std::string& what) {
+    std::error_code ignored;
+    fs::remove(md_tmp, ignored);
+    fs::remove(csv_tmp, ignored);
+    gmap::detail::raise<gmap::runtime_error>("gmap-train eval", what, "; pass a writable --out");
   };
-  if (!o.out.parent_path().empty()) std::filesystem::create_directories(o.out.parent_path());
-  write(o.out.string() + ".md", md.str());
-  write(o.out.string() + ".csv", csv.str());
+  auto write = [&](const fs::path& tmp, const std::string& text) {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    f << text;
+    f.close();
+    if (!f) fail("cannot write " + tmp.string());
+  };
+  if (!o.out.parent_path().empty()) {
+    std::error_code ec;
+    fs::create_directories(o.out.parent_path(), ec);
+    if (ec) fail("cannot create " + o.out.parent_path().string() + " (" + ec.message() + ")");
+  }
+  write(md_tmp, md.str());
+  write(csv_tmp, csv.str());
+  std::error_code ec;
+  fs::rename(md_tmp, md_path, ec);
+  if (!ec) fs::rename(csv_tmp, csv_path, ec);
+  if (ec)
+    fail("cannot rename the reports onto " + o.out.string() + ".{md,csv} (" + ec.message() + ")");
   std::fputs(md.str().c_str(), stdout);
   return t;
 }

@@ -6,7 +6,9 @@
 /// a CSV log, atomic resumable checkpoints and a clean stop on SIGINT/SIGTERM.
 #pragma once
 
+#include <algorithm>
 #include <atomic>
+#include <charconv>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
@@ -52,13 +54,48 @@ inline std::string fmt(double x) {
 }
 
 /// Runs (or resumes) a fine-tuning run; returns the last step done.
-/// @throws gmap::runtime_error for unreadable data, a checkpoint of another config or seed, or
-///   a failed write (the previous checkpoint stays intact)
+/// @throws gmap::runtime_error for unreadable data, a checkpoint of another config or seed (on
+///   --resume), a folder that already holds a checkpoint (without --resume), or a failed write
+///   (the previous checkpoint stays intact). Everything but an unreadable sample is found before
+///   the run folder is made; until the first checkpoint, a failure removes what this call made.
 inline std::int64_t finetune(const FinetuneOptions& o) {
   namespace fs = std::filesystem;
   using gmap::model::Gmap;
-  fs::create_directories(o.out);
   const fs::path ckpt = o.out / "checkpoint.safetensors", log_path = o.out / "log.csv";
+  // Everything that can be checked without writing is checked first, so that a bad dataset,
+  // config or checkpoint leaves no run folder behind.
+  const auto samples = list_samples(o.data, o.split);
+  if (o.steps < 1 || o.batch < 1 || o.checkpoint_every < 1 || o.warmup < 0)
+    gmap::detail::raise<gmap::runtime_error>("gmap-train",
+                                             "--steps, --batch and "
+                                             "--checkpoint-every must be >= 1, --warmup >= 0");
+  const std::string run_id = o.config.to_string() + "|seed=" + std::to_string(o.seed) +
+                             "|batch=" + std::to_string(o.batch) + "|seg=" + std::to_string(o.seg) +
+                             "|para=" + std::to_string(o.para);
+  const bool resuming = o.resume && fs::exists(ckpt);
+  if (resuming) {
+    // The run's identity before the tensors: a checkpoint of another config would otherwise fail
+    // on its shapes, with a message that does not say why.
+    gmap::io::Metadata meta;
+    gmap::io::read_safetensors(ckpt, &meta);
+    const auto it = meta.find("train.run");
+    if (it == meta.end())
+      gmap::detail::raise<gmap::runtime_error>(
+          "gmap-train", ckpt.string(),
+          " has no train.run metadata (not a gmap-train checkpoint); use another --out");
+    if (it->second != run_id)
+      gmap::detail::raise<gmap::runtime_error>(
+          "gmap-train", ckpt.string(), " belongs to another run (", it->second,
+          ") but this one is (", run_id,
+          "); resume with the same config, seed, batch and heads, or use another --out");
+  } else if (o.resume) {
+    std::fprintf(stderr, "no %s: starting at step 0\n", ckpt.c_str());
+  } else if (fs::exists(ckpt)) {
+    gmap::detail::raise<gmap::runtime_error>(
+        "gmap-train", o.out.string(),
+        " already holds a run (checkpoint.safetensors); pass --resume to continue it, or another "
+        "--out (or delete the folder) to start again");
+  }
   Gmap<float> net(o.config, o.seed);
   if (!o.init.empty()) {
     auto init = gmap::io::read_safetensors(o.init);
@@ -81,41 +118,79 @@ inline std::int64_t finetune(const FinetuneOptions& o) {
   so.total_steps = o.steps;
   so.warmup_steps = std::min(o.warmup, o.steps);
   const gmap::nn::CosineSchedule schedule(so);
-  const std::string run_id = o.config.to_string() + "|seed=" + std::to_string(o.seed) +
-                             "|batch=" + std::to_string(o.batch) + "|seg=" + std::to_string(o.seg) +
-                             "|para=" + std::to_string(o.para);
   std::int64_t start = 0;
-  if (o.resume && fs::exists(ckpt)) {
+  if (resuming) {
     gmap::io::Metadata extra;
     gmap::nn::load_training_state(ckpt, params, adamw, &extra);
-    if (extra["train.run"] != run_id)
-      gmap::detail::raise<gmap::runtime_error>(
-          "gmap-train", ckpt.string(), " belongs to another run (", extra["train.run"],
-          "); resume with the same config, seed, batch and heads, or use another --out");
-    start = std::stoll(extra["train.step"]);
+    const std::string& s = extra["train.step"];
+    std::size_t used = 0;
+    try {
+      start = std::stoll(s, &used);
+    } catch (const std::exception&) {
+      used = std::string::npos;
+    }
+    if (used != s.size() || start < 0)
+      gmap::detail::raise<gmap::runtime_error>("gmap-train", ckpt.string(), ": train.step '", s,
+                                               "' is not a step; the checkpoint is damaged");
     std::fprintf(stderr, "resumed at step %lld\n", static_cast<long long>(start));
   }
+  // The first writes. Until the first checkpoint, a failure (an unreadable sample, say) removes
+  // what this call created: the run folder if it made it, else the log.
+  const bool made_folder = !fs::exists(o.out);
+  const bool made_log = !fs::exists(log_path);
+  {
+    std::error_code ec;
+    fs::create_directories(o.out, ec);
+    if (ec)
+      gmap::detail::raise<gmap::runtime_error>("gmap-train", "cannot create the run folder ",
+                                               o.out.string(), " (", ec.message(),
+                                               "); pass a writable --out");
+  }
+  bool saved = false;
+  struct Undo {
+    const bool& saved;
+    bool folder, log;
+    const fs::path &out, &log_path;
+    ~Undo() {
+      if (saved) return;
+      std::error_code ignored;
+      if (folder)
+        fs::remove_all(out, ignored);
+      else if (log)
+        fs::remove(log_path, ignored);
+    }
+  } undo{saved, made_folder, made_log && !resuming, o.out, log_path};
   // The log keeps the rows of the steps the checkpoint has seen.
   {
     std::vector<std::string> rows;
     std::ifstream in(log_path);
     std::string line;
-    while (start > 0 && std::getline(in, line))
-      if (line.rfind("step", 0) != 0 && std::stoll(line.substr(0, line.find(','))) <= start)
+    while (start > 0 && std::getline(in, line)) {
+      // A row of a step the checkpoint has seen; the header and a torn last line are dropped.
+      long long row_step = -1;
+      const auto comma = line.find(',');
+      auto [ptr, ec] =
+          std::from_chars(line.data(), line.data() + std::min(comma, line.size()), row_step);
+      if (ec == std::errc() && comma != std::string::npos && ptr == line.data() + comma &&
+          row_step >= 1 && row_step <= start && std::count(line.begin(), line.end(), ',') == 12)
         rows.push_back(line);
+    }
     std::ofstream out(log_path, std::ios::trunc);
     out << "step,lr,loss,movable,part,offset,type,orientation,position,state,range,grad_norm,"
            "samples_per_s\n";
     for (auto& r : rows) out << r << "\n";
   }
   std::ofstream log(log_path, std::ios::app);
-  const auto samples = list_samples(o.data, o.split);
+  if (!log)
+    gmap::detail::raise<gmap::runtime_error>("gmap-train", "cannot write ", log_path.string(),
+                                             "; pass a writable --out");
   Loader loader(samples, o.batch, o.config, o.augment, o.seed, start);
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   auto save = [&](std::int64_t step) {
     gmap::io::Metadata extra{{"train.run", run_id}, {"train.step", std::to_string(step)}};
     gmap::nn::save_training_state(ckpt, params, adamw, extra);
+    saved = true;
   };
   net.train(true);
   Gmap<float>::Cache cache;

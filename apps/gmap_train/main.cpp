@@ -2,12 +2,14 @@
 //   gmap-train seg  --data DIR [--data DIR2] --out RUN [--steps N --batch B --lr LR --seed S]
 //   gmap-train para --data DIR --out RUN --init RUN/model.safetensors   (Para-Net only)
 //   gmap-train eval --weights W --data DIR --split test --out REPORT     (Markdown + CSV)
+//   gmap-train export --checkpoint RUN/checkpoint.safetensors --out W.safetensors [--dtype f16]
 // Every run folder holds checkpoint.safetensors (resume with --resume), log.csv and, at the end,
 // model.safetensors. See apps/gmap_train/README.md.
 #include <CLI/CLI.hpp>
 #include <cstdio>
 
 #include "evaluate.hpp"
+#include "export.hpp"
 #include "finetune.hpp"
 
 namespace {
@@ -60,6 +62,13 @@ int main(int argc, char** argv) {
   e->add_option("--out", ev.out, "report path without extension (writes .md and .csv)")->required();
   e->add_option("--title", ev.title, "report title");
   e->add_option("--categories", ev.categories, "only these categories (comma separated)");
+  gmap_train::ExportOptions ex;
+  auto* x = app.add_subcommand("export", "a checkpoint's model weights as a Gmap weights file");
+  x->add_option("--checkpoint", ex.checkpoint, "RUN/checkpoint.safetensors of a seg/para run")
+      ->required();
+  x->add_option("--out", ex.out, "weights file to write (W.safetensors)")->required();
+  x->add_option("--dtype", ex.dtype, "f32 (exact, the default) or f16")
+      ->check(CLI::IsMember({"f16", "f32"}));
   CLI11_PARSE(app, argc, argv);
   try {
     if (*s) {
@@ -71,9 +80,18 @@ int main(int argc, char** argv) {
       gmap_train::finetune(para);
     } else if (*e) {
       gmap_train::evaluate(ev);
+    } else if (*x) {
+      const auto step = gmap_train::export_weights(ex);
+      std::fprintf(stderr, "exported step %lld to %s\n", static_cast<long long>(step),
+                   ex.out.c_str());
     }
-  } catch (const std::exception& ex) {
-    std::fprintf(stderr, "gmap-train: %s\n", ex.what());
+  } catch (const std::exception& err) {
+    // "[gmap] gmap-train export: ..." reads "gmap-train export: ..."; other errors get the
+    // tool's name in front ("gmap-train: load_training_state: ...").
+    std::string message = err.what();
+    if (message.rfind("[gmap] ", 0) == 0) message.erase(0, 7);
+    if (message.rfind("gmap-train", 0) != 0) message = "gmap-train: " + message;
+    std::fprintf(stderr, "%s\n", message.c_str());
     return 1;
   }
   return 0;

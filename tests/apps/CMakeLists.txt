@@ -12,3 +12,10 @@ if(TARGET gmap::embree AND CLI11_FOUND AND GMAP_BUILD_APPS AND TARGET gmap::coll
   target_compile_definitions(test_apps_gmap_data PRIVATE GMAP_DATA_EXE="$<TARGET_FILE:gmap-data>")
   add_dependencies(test_apps_gmap_data gmap-data)
 endif()
+# gmap-train end to end on a micro network and samples made by gmap-data.
+if(TARGET gmap::embree AND CLI11_FOUND AND GMAP_BUILD_APPS AND TARGET gmap::collision)
+  gmap_add_test(test_apps_gmap_train gmap_train.cpp)
+  target_compile_definitions(test_apps_gmap_train PRIVATE
+    GMAP_TRAIN_EXE="$<TARGET_FILE:gmap-train>" GMAP_DATA_EXE="$<TARGET_FILE:gmap-data>")
+  add_dependencies(test_apps_gmap_train gmap-train gmap-data)
+endif()

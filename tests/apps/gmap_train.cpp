@@ -1,0 +1,381 @@
+// End-to-end test of the gmap-train tool on a micro network and 8 generated samples (gmap-data):
+// `seg` trains (log.csv rows, the loss falls), a run stopped at step 4 and resumed to 8 gives the
+// bytes of an uninterrupted run (whatever the thread count), `export` turns a checkpoint into a
+// weights file that Gmap::from_file loads with the run's weights (exactly in F32, to F16 rounding
+// in F16), `eval` writes both reports, and bad input (a sample without its cloud, a truncated
+// label file, a checkpoint of another config, a folder that cannot be written, files that are not
+// checkpoints) fails with a message and leaves no partial file.
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "gmap/io/safetensors.hpp"
+#include "gmap/model/gmap.hpp"
+#include "gmap/nn/optim/adamw.hpp"
+#include "gmap/nn/training_state.hpp"
+#include "model/model_check.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kRoot =
+    fs::temp_directory_path() / ("gmap_test_gmap_train_" + std::to_string(::getpid()));
+const fs::path kData = kRoot / "ds";
+
+// The micro network of the model tests at 256 points: a training step takes milliseconds.
+gmap::model::Config micro() {
+  gmap::model::Config c = gmap::test_model::micro_config();
+  c.points = 256;
+  c.scales = {{32, 16, 16}, {16, 8, 16}, {8, 4, 16}};
+  return c;
+}
+gmap::model::Config micro_other() {
+  gmap::model::Config c = micro();
+  c.head_hidden = 16;
+  return c;
+}
+
+// Runs `env exe args` with stdout discarded and stderr in `log`; returns the exit status.
+int run(const std::string& exe, const std::string& args, const fs::path& log,
+        const std::string& env = "GMAP_NUM_THREADS=2") {
+  const std::string cmd =
+      env + " \"" + exe + "\" " + args + " >/dev/null 2>\"" + log.string() + "\"";
+  const int rc = std::system(cmd.c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+int train(const std::string& args, const fs::path& log,
+          const std::string& env = "GMAP_NUM_THREADS=2") {
+  return run(GMAP_TRAIN_EXE, args, log, env);
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// The common arguments of a micro run on the test dataset.
+std::string seg_args(const fs::path& out, int steps, const gmap::model::Config& c = micro(),
+                     const fs::path& data = kData) {
+  return "seg --data " + data.string() + " --split all --config \"" + c.to_string() +
+         "\" --steps " + std::to_string(steps) +
+         " --warmup 2 --batch 4 --lr 3e-3 --seed 7 --checkpoint-every 2 --quiet --out " +
+         out.string();
+}
+
+// log.csv as rows of numbers (the header checked).
+std::vector<std::vector<double>> read_log(const fs::path& p) {
+  std::istringstream in(slurp(p));
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line,
+            "step,lr,loss,movable,part,offset,type,orientation,position,state,range,grad_norm,"
+            "samples_per_s");
+  std::vector<std::vector<double>> rows;
+  while (std::getline(in, line)) {
+    std::vector<double> r;
+    std::istringstream cells(line);
+    std::string cell;
+    while (std::getline(cells, cell, ',')) r.push_back(std::stod(cell));
+    EXPECT_EQ(r.size(), 13u) << line;
+    rows.push_back(r);
+  }
+  return rows;
+}
+
+// Names of temporary files (".tmp" anywhere in the name) under `dir`.
+std::vector<std::string> temporaries(const fs::path& dir) {
+  std::vector<std::string> v;
+  if (!fs::is_directory(dir)) return v;
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    if (e.path().filename().string().find(".tmp") != std::string::npos)
+      v.push_back(e.path().string());
+  return v;
+}
+
+std::string train_run(const fs::path& ckpt) {
+  gmap::io::Metadata meta;
+  gmap::io::read_safetensors(ckpt, &meta);
+  return meta["train.run"];
+}
+
+class GmapTrain : public ::testing::Test {
+ protected:
+  // 2 categories × 2 instances × 2 states of 256 points, made once.
+  static void SetUpTestSuite() {
+    fs::remove_all(kRoot);
+    fs::create_directories(kRoot);
+    const int rc = run(GMAP_DATA_EXE,
+                       "generate --categories microwave,storage_furniture --instances 2 --states 2 "
+                       "--points 256 --width 160 --height 120 --seed 3 --quiet --out " +
+                           kData.string(),
+                       kRoot / "generate.log", "");
+    ASSERT_EQ(rc, 0) << slurp(kRoot / "generate.log");
+  }
+  static void TearDownTestSuite() { fs::remove_all(kRoot); }
+  void SetUp() override { ASSERT_TRUE(fs::exists(kData / "train.txt")); }
+};
+
+}  // namespace
+
+TEST_F(GmapTrain, SegTrainsAndTheLossFalls) {
+  const fs::path out = kRoot / "seg", log = kRoot / "seg.log";
+  // No augmentation and a short warm-up: with the default warm-up (50 steps) 12 steps never reach
+  // the peak learning rate.
+  ASSERT_EQ(train(seg_args(out, 12) + " --no-augment", log), 0) << slurp(log);
+  for (const char* f : {"checkpoint.safetensors", "model.safetensors", "log.csv"})
+    EXPECT_TRUE(fs::exists(out / f)) << f;
+  EXPECT_TRUE(temporaries(out).empty());
+  const auto rows = read_log(out / "log.csv");
+  ASSERT_EQ(rows.size(), 12u);
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    EXPECT_EQ(rows[i][0], double(i + 1));
+    for (double x : rows[i]) EXPECT_TRUE(std::isfinite(x)) << "row " << i + 1;
+  }
+  const double first = (rows[0][2] + rows[1][2] + rows[2][2]) / 3;
+  const double last = (rows[9][2] + rows[10][2] + rows[11][2]) / 3;
+  EXPECT_LT(last, first) << "mean loss of steps 1-3 " << first << ", of steps 10-12 " << last;
+  const auto m = gmap::model::Gmap<float>::from_file(out / "model.safetensors");
+  EXPECT_EQ(m.config(), micro());
+}
+
+TEST_F(GmapTrain, ResumedRunMatchesAnUninterruptedOne) {
+  // With augmentation (the default): it too is a function of (seed, step).
+  const fs::path A = kRoot / "A", B = kRoot / "B", C = kRoot / "C", log = kRoot / "resume.log";
+  ASSERT_EQ(train(seg_args(A, 8), log), 0) << slurp(log);
+  ASSERT_EQ(train(seg_args(B, 8) + " --stop-at 4", log), 0) << slurp(log);
+  EXPECT_EQ(read_log(B / "log.csv").size(), 4u);
+  {
+    gmap::io::Metadata meta;
+    gmap::io::read_safetensors(B / "checkpoint.safetensors", &meta);
+    EXPECT_EQ(meta["train.step"], "4");
+  }
+  // The same folder without --resume is refused (it would overwrite the run).
+  EXPECT_NE(train(seg_args(B, 8), log), 0);
+  EXPECT_NE(slurp(log).find("--resume"), std::string::npos) << slurp(log);
+  ASSERT_EQ(train(seg_args(B, 8) + " --resume", log), 0) << slurp(log);
+  EXPECT_NE(slurp(log).find("resumed at step 4"), std::string::npos) << slurp(log);
+  EXPECT_EQ(slurp(A / "model.safetensors"), slurp(B / "model.safetensors"));
+  EXPECT_EQ(slurp(A / "checkpoint.safetensors"), slurp(B / "checkpoint.safetensors"));
+  // The resumed log has every step once, with the uninterrupted run's values (but the timing).
+  const auto la = read_log(A / "log.csv"), lb = read_log(B / "log.csv");
+  ASSERT_EQ(la.size(), 8u);
+  ASSERT_EQ(lb.size(), 8u);
+  for (std::size_t i = 0; i < la.size(); ++i)
+    for (std::size_t k = 0; k + 1 < la[i].size(); ++k)
+      EXPECT_EQ(la[i][k], lb[i][k]) << "step " << i + 1 << " column " << k;
+  // One thread instead of two: the same bytes (measured: no result depends on the thread count
+  // at this size, so the test needs no GMAP_NUM_THREADS=1).
+  ASSERT_EQ(train(seg_args(C, 8), log, "GMAP_NUM_THREADS=1"), 0) << slurp(log);
+  EXPECT_EQ(slurp(A / "model.safetensors"), slurp(C / "model.safetensors"));
+}
+
+TEST_F(GmapTrain, ExportLoadsWithTheRunsWeights) {
+  const fs::path R = kRoot / "E", log = kRoot / "export.log";
+  ASSERT_EQ(train(seg_args(R, 6), log), 0) << slurp(log);
+  const fs::path w32 = kRoot / "E32.safetensors", w16 = kRoot / "out" / "E16.safetensors";
+  const std::string ckpt = (R / "checkpoint.safetensors").string();
+  ASSERT_EQ(run(GMAP_TRAIN_EXE, "export --checkpoint " + ckpt + " --out " + w32.string(), log), 0)
+      << slurp(log);
+  ASSERT_EQ(run(GMAP_TRAIN_EXE,
+                "export --checkpoint " + ckpt + " --out " + w16.string() + " --dtype f16", log),
+            0)
+      << slurp(log);
+  EXPECT_TRUE(temporaries(kRoot / "out").empty());
+  const gmap::io::TensorMap truth = gmap::io::read_safetensors(R / "model.safetensors");
+  for (const auto& [path, f16] : {std::pair{w32, false}, std::pair{w16, true}}) {
+    SCOPED_TRACE(path.string());
+    gmap::io::Metadata meta;
+    gmap::io::read_safetensors(path, &meta);
+    EXPECT_EQ(meta["train.step"], "6");
+    EXPECT_EQ(meta["train.run"], train_run(R / "checkpoint.safetensors"));
+    EXPECT_EQ(meta["gmap.config"], micro().to_string());
+    auto net = gmap::model::Gmap<float>::from_file(path);
+    EXPECT_EQ(net.config(), micro());
+    const gmap::io::TensorMap got = net.state_dict();
+    ASSERT_EQ(got.size(), truth.size());
+    for (const auto& [name, t] : truth) {
+      ASSERT_TRUE(got.count(name)) << name;
+      const auto& g = got.at(name);
+      EXPECT_EQ(g.shape, t.shape) << name;
+      ASSERT_EQ(g.values.size(), t.values.size()) << name;
+      std::size_t bad = 0;
+      for (std::size_t i = 0; i < t.values.size(); ++i) {
+        const double a = g.values[i], b = t.values[i];
+        // F16 rounds to nearest: within half an ulp, 2^-11 relative (2^-25 absolute for the
+        // subnormals below 2^-14).
+        const bool ok =
+            f16 ? std::abs(a - b) <= std::ldexp(std::abs(b), -11) + std::ldexp(1.0, -25) : a == b;
+        if (!ok && bad++ < 3) ADD_FAILURE() << name << "[" << i << "]: " << a << " vs " << b;
+      }
+      EXPECT_EQ(bad, 0u) << name;
+    }
+  }
+  // F32 writes exactly what the run's own model.safetensors holds (same tensors and metadata).
+  EXPECT_EQ(slurp(w32), slurp(R / "model.safetensors"));
+  EXPECT_LT(fs::file_size(w16), fs::file_size(w32));
+}
+
+TEST_F(GmapTrain, EvalWritesBothReports) {
+  const fs::path R = kRoot / "V", log = kRoot / "eval.log", rep = kRoot / "reports" / "REPORT";
+  ASSERT_EQ(train(seg_args(R, 4), log), 0) << slurp(log);
+  ASSERT_EQ(run(GMAP_TRAIN_EXE,
+                "eval --weights " + (R / "model.safetensors").string() + " --data " +
+                    kData.string() + " --split all --title Micro --out " + rep.string(),
+                log),
+            0)
+      << slurp(log);
+  const std::string md = slurp(rep.string() + ".md"), csv = slurp(rep.string() + ".csv");
+  EXPECT_EQ(md.rfind("# Micro\n", 0), 0u) << md;
+  EXPECT_NE(md.find("| set | samples | mIoU % | rev. ori ° | rev. pos | rev. state ° | "
+                    "pris. ori ° | pris. state | type acc % |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("\n| all | 8 | "), std::string::npos) << md;
+  EXPECT_EQ(csv.rfind("set,samples,miou,rev_ori_deg,rev_pos,rev_state_deg,pris_ori_deg,pris_state,"
+                      "type_acc\nall,8,",
+                      0),
+            0u)
+      << csv;
+  EXPECT_NE(csv.find("\nMicrowave,4,"), std::string::npos) << csv;
+  EXPECT_NE(csv.find("\nStorageFurniture,4,"), std::string::npos) << csv;
+  EXPECT_TRUE(temporaries(kRoot / "reports").empty());
+}
+
+TEST_F(GmapTrain, BadDataFailsAndLeavesNoRunFolder) {
+  const fs::path log = kRoot / "bad.log";
+  // A listed sample without its point cloud: refused before anything is written.
+  const fs::path D1 = kRoot / "no_cloud", R1 = kRoot / "R1";
+  fs::copy(kData, D1, fs::copy_options::recursive);
+  fs::remove(D1 / "microwave_0001_00" / "point_cloud.npy");
+  EXPECT_EQ(train(seg_args(R1, 8, micro(), D1), log), 1);
+  EXPECT_NE(slurp(log).find("microwave_0001_00"), std::string::npos) << slurp(log);
+  EXPECT_NE(slurp(log).find("point_cloud.npy"), std::string::npos) << slurp(log);
+  EXPECT_FALSE(fs::exists(R1));
+  // A truncated label file: found when the loader reads it (two epochs read every sample), and
+  // the run folder made for it is removed (no checkpoint was written yet).
+  const fs::path D2 = kRoot / "bad_labels", R2 = kRoot / "R2";
+  fs::copy(kData, D2, fs::copy_options::recursive);
+  const fs::path labels = D2 / "storage_furniture_0000_01" / "seg_label.npy";
+  const std::string bytes = slurp(labels);
+  std::ofstream(labels, std::ios::binary | std::ios::trunc) << bytes.substr(0, 100);
+  const std::string args2 = "seg --data " + D2.string() + " --split all --config \"" +
+                            micro().to_string() + "\" --steps 8 --batch 2 --quiet --out " +
+                            R2.string();
+  EXPECT_EQ(train(args2, log), 1);
+  EXPECT_NE(slurp(log).find("storage_furniture_0000_01"), std::string::npos) << slurp(log);
+  EXPECT_NE(slurp(log).find("seg_label.npy"), std::string::npos) << slurp(log);
+  EXPECT_FALSE(fs::exists(R2));
+  // eval of that dataset: the same message, no report.
+  const fs::path R = kRoot / "W";
+  ASSERT_EQ(train(seg_args(R, 2), log), 0) << slurp(log);
+  EXPECT_EQ(run(GMAP_TRAIN_EXE,
+                "eval --weights " + (R / "model.safetensors").string() + " --data " + D2.string() +
+                    " --split all --out " + (kRoot / "bad_report" / "REPORT").string(),
+                log),
+            1);
+  EXPECT_NE(slurp(log).find("seg_label.npy"), std::string::npos) << slurp(log);
+  EXPECT_FALSE(fs::exists(kRoot / "bad_report" / "REPORT.md"));
+  EXPECT_FALSE(fs::exists(kRoot / "bad_report" / "REPORT.csv"));
+  EXPECT_TRUE(temporaries(kRoot / "bad_report").empty());
+}
+
+TEST_F(GmapTrain, ResumeWithAnotherConfigIsRefused) {
+  const fs::path R = kRoot / "X", log = kRoot / "other.log";
+  ASSERT_EQ(train(seg_args(R, 8) + " --stop-at 4", log), 0) << slurp(log);
+  const std::string ckpt = slurp(R / "checkpoint.safetensors"), csv = slurp(R / "log.csv");
+  EXPECT_EQ(train(seg_args(R, 8, micro_other()) + " --resume", log), 1);
+  EXPECT_NE(slurp(log).find("belongs to another run"), std::string::npos) << slurp(log);
+  EXPECT_NE(slurp(log).find("head_hidden=8"), std::string::npos) << slurp(log);
+  // Nothing of the run changed.
+  EXPECT_EQ(slurp(R / "checkpoint.safetensors"), ckpt);
+  EXPECT_EQ(slurp(R / "log.csv"), csv);
+  EXPECT_TRUE(temporaries(R).empty());
+}
+
+TEST_F(GmapTrain, UnwritableOutputFailsWithoutPartialFiles) {
+  const fs::path log = kRoot / "unwritable.log";
+  const fs::path R = kRoot / "U";
+  ASSERT_EQ(train(seg_args(R, 2), log), 0) << slurp(log);
+  // A read-only folder; root ignores permissions, so there a folder under /proc (where nothing
+  // can be created) stands in for it.
+  fs::path dir = kRoot / "read_only";
+  const bool root = ::geteuid() == 0;
+  if (root) {
+    dir = "/proc";
+  } else {
+    fs::create_directories(dir);
+    ASSERT_EQ(::chmod(dir.c_str(), 0555), 0);
+  }
+  const std::string tag = "gmap_no_such_dir_" + std::to_string(::getpid());
+  auto leftovers = [&] {
+    std::vector<std::string> v;
+    for (const auto& e : fs::directory_iterator(dir))
+      if (e.path().filename().string().rfind("gmap_", 0) == 0) v.push_back(e.path().string());
+    return v;
+  };
+  const fs::path run_out = dir / tag;
+  EXPECT_EQ(train(seg_args(run_out, 2), log), 1);
+  EXPECT_NE(slurp(log).find("pass a writable --out"), std::string::npos) << slurp(log);
+  EXPECT_FALSE(fs::exists(run_out));
+  const fs::path w = dir / (tag + ".safetensors");
+  EXPECT_EQ(
+      run(GMAP_TRAIN_EXE,
+          "export --checkpoint " + (R / "checkpoint.safetensors").string() + " --out " + w.string(),
+          log),
+      1);
+  EXPECT_EQ(slurp(log).rfind("gmap-train export:", 0), 0u) << slurp(log);
+  EXPECT_NE(slurp(log).find("pass a writable --out"), std::string::npos) << slurp(log);
+  EXPECT_FALSE(fs::exists(w));
+  EXPECT_EQ(run(GMAP_TRAIN_EXE,
+                "eval --weights " + (R / "model.safetensors").string() + " --data " +
+                    kData.string() + " --split all --out " + (dir / tag).string(),
+                log),
+            1);
+  EXPECT_NE(slurp(log).find("pass a writable --out"), std::string::npos) << slurp(log);
+  EXPECT_TRUE(leftovers().empty());  // no folder, no weights, no .tmp of either
+  if (!root) ::chmod(dir.c_str(), 0755);
+}
+
+TEST_F(GmapTrain, ExportRefusesFilesThatAreNotCheckpoints) {
+  const fs::path R = kRoot / "N", log = kRoot / "notckpt.log", out = kRoot / "nw.safetensors";
+  ASSERT_EQ(train(seg_args(R, 2), log), 0) << slurp(log);
+  // A training state without train.run (written by save_training_state, not gmap-train).
+  const fs::path bare = kRoot / "bare.safetensors";
+  {
+    gmap::model::Gmap<float> net(micro());
+    gmap::nn::AdamW<float> adamw(net.parameters());
+    gmap::nn::save_training_state(bare, net.parameters(), adamw);
+  }
+  auto expect_refused = [&](const fs::path& file, const std::string& what) {
+    SCOPED_TRACE(file.string());
+    EXPECT_EQ(
+        run(GMAP_TRAIN_EXE, "export --checkpoint " + file.string() + " --out " + out.string(), log),
+        1);
+    const std::string err = slurp(log);
+    EXPECT_EQ(err.rfind("gmap-train export:", 0), 0u) << err;
+    EXPECT_NE(err.find(what), std::string::npos) << err;
+    EXPECT_NE(err.find("pass --checkpoint RUN/checkpoint.safetensors"), std::string::npos) << err;
+    EXPECT_FALSE(fs::exists(out));
+  };
+  expect_refused(bare, "no train.run");
+  expect_refused(R / "model.safetensors", "not a training state");
+  expect_refused(R / "log.csv", "not a readable safetensors file");
+  expect_refused(kRoot / "missing.safetensors", "not a file");
+  EXPECT_NE(run(GMAP_TRAIN_EXE,
+                "export --checkpoint " + (R / "checkpoint.safetensors").string() + " --out " +
+                    out.string() + " --dtype bf16",
+                log),
+            0);
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_TRUE(temporaries(kRoot).empty());
+}
