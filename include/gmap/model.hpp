@@ -9,4 +9,5 @@
 #include "gmap/model/msfe.hpp"
 #include "gmap/model/para_net.hpp"
 #include "gmap/model/pfe.hpp"
+#include "gmap/model/pretrain.hpp"
 #include "gmap/model/seg_net.hpp"
