@@ -115,7 +115,8 @@ class Pfe {
     // eq. 6: h = (M(f) + A(f)) ⊕ f
     const Matrix& mx = max_.forward(cache.f, cache.max);
     const Matrix& av = mean_.forward(cache.f, cache.mean);
-    h.leftCols(sd) = (mx + av).replicate(np, 1);
+    // Row by row: replicate() of the sum would evaluate it into a heap temporary per call.
+    for (Eigen::Index i = 0; i < np; ++i) h.row(i).head(sd) = mx + av;
     h.rightCols(sd) = cache.f;
     // F = θ_conv(h)
     const Matrix* x = &lins_[0].forward_cached(cache.convs[0].lin);

@@ -38,6 +38,9 @@ inline constexpr int kMR = 6;    ///< micro-tile rows (broadcast from packed A)
 inline constexpr int kNR = 16;   ///< micro-tile columns (two ymm of packed B)
 inline constexpr int kKC = 256;  ///< depth of a packed block: a B panel is 16 KiB (half of L1)
 inline constexpr int kMC = 144;  ///< rows of a packed A block (multiple of kMR): 144 KiB of L2
+/// Largest op(B) (floats, padded) packed whole so that C stays in L2 over the depth passes (4 MiB:
+/// the 1536- and 2304-deep Linear layers of GMAP-B; a weight gradient's 8192-deep x is not).
+inline constexpr double kWholeB = 1 << 20;
 
 /// Grow-only, 64-byte aligned float storage.
 class AlignedBuffer {
@@ -373,6 +376,24 @@ inline void sgemm(index m, index n, index k, float alpha, const float* a, index 
     return scale_c(m, n, beta, c, ldc, ep);
   }
   const index n_pad = (n + kNR - 1) / kNR * kNR;
+  if (k > kKC && double(k) * double(n_pad) <= double(kWholeB)) {
+    // Several depth passes and a B that fits L3 packed: pack all of B once (depth block pc at
+    // pb + pc·n_pad), then run every depth pass of one kMC-row block of C before the next, so
+    // that the block (kMC × n) stays in L2 between passes instead of being re-read from memory.
+    float* pb = thread_buffer(1).ensure(std::size_t(k) * n_pad);
+    for (index pc = 0; pc < k; pc += kKC)
+      pack_b(std::min<index>(kKC, k - pc), n, b + pc * brs, brs, bcs, pb + pc * n_pad);
+    for (index ic = 0; ic < m; ic += kMC) {
+      const index mc = std::min<index>(kMC, m - ic);
+      const Epilogue eic = ep.at(ic, 0);
+      for (index pc = 0; pc < k; pc += kKC) {
+        const index kc = std::min<index>(kKC, k - pc);
+        macro_block(mc, n, kc, alpha, a + ic * ars + pc * acs, ars, acs, pb + pc * n_pad,
+                    pc == 0 ? beta : 1.0f, c + ic * ldc, ldc, eic.pass(pc == 0, pc + kc >= k));
+      }
+    }
+    return;
+  }
   float* pb = thread_buffer(1).ensure(std::size_t(std::min<index>(k, kKC)) * n_pad);
   for (index pc = 0; pc < k; pc += kKC) {
     const index kc = std::min<index>(kKC, k - pc);
