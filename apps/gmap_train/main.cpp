@@ -2,6 +2,7 @@
 //   gmap-train seg  --data DIR [--data DIR2] --out RUN [--steps N --batch B --lr LR --seed S]
 //   gmap-train para --data DIR --out RUN --init RUN/model.safetensors   (Para-Net only)
 //   gmap-train eval --weights W --data DIR --split test --out REPORT     (Markdown + CSV)
+//   gmap-train pretrain --shapes DIR [--shapes DIR2] --out RUN   (Point-MAE, unlabelled shapes)
 //   gmap-train export --checkpoint RUN/checkpoint.safetensors --out W.safetensors [--dtype f16]
 // Every run folder holds checkpoint.safetensors (resume with --resume), log.csv and, at the end,
 // model.safetensors. See apps/gmap_train/README.md.
@@ -11,6 +12,7 @@
 #include "evaluate.hpp"
 #include "export.hpp"
 #include "finetune.hpp"
+#include "pretrain.hpp"
 
 namespace {
 
@@ -69,6 +71,31 @@ int main(int argc, char** argv) {
   x->add_option("--out", ex.out, "weights file to write (W.safetensors)")->required();
   x->add_option("--dtype", ex.dtype, "f32 (exact, the default) or f16")
       ->check(CLI::IsMember({"f16", "f32"}));
+  gmap_train::PretrainOptions pre;
+  std::string pre_config = "tiny";
+  auto* pt = app.add_subcommand("pretrain", "Point-MAE pre-training of the MSFE's first scale");
+  pt->add_option("--shapes", pre.shapes, "folder(s) of .obj/.off/.txt shapes or gmap-data sets")
+      ->required();
+  pt->add_option("--out", pre.out, "run folder (checkpoint, log.csv, model.safetensors)")
+      ->required();
+  pt->add_option("--config", pre_config, "tiny, base, or a Config string (key=value;...)");
+  pt->add_option("--steps", pre.steps, "optimizer steps");
+  pt->add_option("--warmup", pre.warmup, "linear warm-up steps");
+  pt->add_option("--batch", pre.batch, "clouds per step (gradients accumulated)");
+  pt->add_option("--lr", pre.lr, "peak learning rate (AdamW)");
+  pt->add_option("--min-lr", pre.min_lr, "final learning rate of the cosine");
+  pt->add_option("--weight-decay", pre.weight_decay, "AdamW decoupled weight decay");
+  pt->add_option("--clip", pre.clip, "gradient norm clip");
+  pt->add_option("--mask-ratio", pre.mask_ratio, "fraction of the first scale's patches hidden");
+  pt->add_option("--decoder-depth", pre.decoder_depth, "decoder blocks");
+  pt->add_option("--seed", pre.seed, "seed of the weights, shape order, points and masks");
+  pt->add_option("--checkpoint-every", pre.checkpoint_every, "steps between checkpoints");
+  pt->add_option("--stop-at", pre.stop_at, "stop after this step (resumable); default: --steps");
+  pt->add_flag("--resume", pre.resume, "continue from RUN/checkpoint.safetensors");
+  pt->add_flag(
+      "--no-augment", [&](std::int64_t) { pre.augment = false; }, "no rotation/scale");
+  pt->add_flag(
+      "--quiet", [&](std::int64_t) { pre.progress = false; }, "no progress line");
   CLI11_PARSE(app, argc, argv);
   try {
     if (*s) {
@@ -80,6 +107,9 @@ int main(int argc, char** argv) {
       gmap_train::finetune(para);
     } else if (*e) {
       gmap_train::evaluate(ev);
+    } else if (*pt) {
+      pre.config = parse_config(pre_config);
+      gmap_train::pretrain(pre);
     } else if (*x) {
       const auto step = gmap_train::export_weights(ex);
       std::fprintf(stderr, "exported step %lld to %s\n", static_cast<long long>(step),
