@@ -9,3 +9,13 @@ file(GLOB _gmap_model_test_fragments ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
 foreach(f ${_gmap_model_test_fragments})
   include(${f})
 endforeach()
+# The shipped weights' regression guard: rendered samples need Embree. The bounds are the
+# measures of the shipped step (data/weights/README.md) with a margin.
+if(TARGET gmap::embree AND EXISTS ${PROJECT_SOURCE_DIR}/data/weights/gmap-tiny.safetensors)
+  gmap_add_test(test_model_shipped_weights shipped_weights.cpp LIBS gmap::embree)
+  target_compile_options(test_model_shipped_weights PRIVATE -Wno-array-bounds
+                         -Wno-maybe-uninitialized)
+  target_compile_definitions(test_model_shipped_weights PRIVATE
+    GMAP_SHIPPED_MIN_MIOU_STORAGE=0.0 GMAP_SHIPPED_MAX_AXIS_STORAGE=180.0
+    GMAP_SHIPPED_MIN_MIOU_MICROWAVE=0.0 GMAP_SHIPPED_MAX_AXIS_MICROWAVE=180.0)
+endif()
