@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "data_loader.hpp"
+#include "gmap/metrics/instance_iou.hpp"
 #include "gmap/metrics/joint_errors.hpp"
 #include "gmap/model/gmap.hpp"
 
@@ -36,45 +37,6 @@ struct EvalTable {
   double miou = 0, rev_ori = 0, rev_pos = 0, rev_state = 0, pri_ori = 0, pri_state = 0, type = 0;
   long samples = 0, revolute = 0, prismatic = 0, joints = 0;
 };
-
-/// Greedy IoU matching of predicted instances to true labels; the sample's mIoU.
-inline double sample_miou(const std::vector<int>& pred, const std::vector<int>& truth) {
-  int P = 0, T = 0;
-  for (int p : pred) P = std::max(P, p);
-  for (int t : truth) T = std::max(T, t);
-  std::vector<std::vector<long>> inter(std::size_t(T + 1), std::vector<long>(std::size_t(P + 1)));
-  std::vector<long> np(std::size_t(P + 1)), nt(std::size_t(T + 1));
-  for (std::size_t i = 0; i < pred.size(); ++i) {
-    ++inter[std::size_t(truth[i])][std::size_t(pred[i])];
-    ++np[std::size_t(pred[i])];
-    ++nt[std::size_t(truth[i])];
-  }
-  struct Pair {
-    double iou;
-    int t, p;
-  };
-  std::vector<Pair> pairs;
-  for (int t = 0; t <= T; ++t)
-    for (int p = 0; p <= P; ++p) {
-      if ((t == 0) != (p == 0)) continue;  // static matches static only
-      const long u =
-          nt[std::size_t(t)] + np[std::size_t(p)] - inter[std::size_t(t)][std::size_t(p)];
-      if (u > 0) pairs.push_back({double(inter[std::size_t(t)][std::size_t(p)]) / double(u), t, p});
-    }
-  std::sort(pairs.begin(), pairs.end(), [](const Pair& a, const Pair& b) { return a.iou > b.iou; });
-  std::vector<double> best(std::size_t(T + 1), 0.0);
-  std::vector<bool> tused(std::size_t(T + 1)), pused(std::size_t(P + 1));
-  for (const auto& q : pairs)
-    if (!tused[std::size_t(q.t)] && !pused[std::size_t(q.p)]) {
-      tused[std::size_t(q.t)] = pused[std::size_t(q.p)] = true;
-      best[std::size_t(q.t)] = q.iou;
-    }
-  double s = 0;
-  int n = 0;
-  for (int t = 0; t <= T; ++t)
-    if (nt[std::size_t(t)] > 0) s += best[std::size_t(t)], ++n;
-  return n ? s / n : 1.0;
-}
 
 /// Evaluates one weights file; returns the table (also written to out.md and out.csv).
 inline EvalTable evaluate(const EvalOptions& o) {
@@ -104,7 +66,7 @@ inline EvalTable evaluate(const EvalOptions& o) {
     const gmap::PointCloud<float> cloud = ex.frame.to_input(ex.Y);
     const auto seg = net.segment(cloud);
     EvalTable* tabs[2] = {&t, &per_category[r.category]};
-    const double miou = sample_miou(seg.part_label, ex.labels);
+    const double miou = gmap::metrics::instance_miou(seg.part_label, ex.labels).miou;
     std::vector<gmap::Joint<float>> joints;
     if (!ex.kappas.empty()) {
       gmap::model::SegmentationOutput<float> truth = seg;
