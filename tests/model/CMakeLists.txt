@@ -16,6 +16,6 @@ if(TARGET gmap::embree AND EXISTS ${PROJECT_SOURCE_DIR}/data/weights/gmap-tiny.s
   target_compile_options(test_model_shipped_weights PRIVATE -Wno-array-bounds
                          -Wno-maybe-uninitialized)
   target_compile_definitions(test_model_shipped_weights PRIVATE
-    GMAP_SHIPPED_MIN_MIOU_STORAGE=0.0 GMAP_SHIPPED_MAX_AXIS_STORAGE=180.0
-    GMAP_SHIPPED_MIN_MIOU_MICROWAVE=0.0 GMAP_SHIPPED_MAX_AXIS_MICROWAVE=180.0)
+    GMAP_SHIPPED_MIN_MIOU_STORAGE=0.20 GMAP_SHIPPED_MAX_AXIS_STORAGE=75.0
+    GMAP_SHIPPED_MIN_MIOU_MICROWAVE=0.65 GMAP_SHIPPED_MAX_AXIS_MICROWAVE=30.0)
 endif()
