@@ -186,12 +186,14 @@ int main(int argc, char** argv) {
         result = learned_pipeline.run(sample.points, cmd);
         learned = result.found;
         if (!learned) fallback = "no collision-free contact on the perceived part";
-      } catch (const gmap::runtime_error& e) {
+      } catch (const std::exception& e) {  // any refusal of the learned perception's output
         fallback = e.what();
         result.segmentation = {};
       }
       // The learned perception next to the ground truth.
       const auto seg = learned_pipeline.perceiver().last();
+      if (!seg)
+        throw gmap::runtime_error("[gmap] gmap-demo: the learned perception failed: " + fallback);
       std::printf("[3] perception: GMAP-Tiny (%s, %ld x %ld point features, %.1f ms)\n",
                   args.weights.c_str(), long(seg->features.rows()), long(seg->features.cols()),
                   ms_since(t0));
