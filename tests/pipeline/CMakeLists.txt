@@ -8,6 +8,9 @@ if(TARGET gmap::collision)
   gmap_add_test(test_pipeline_gmap_perception gmap_perception.cpp LIBS gmap::collision)
   target_compile_options(test_pipeline_gmap_perception PRIVATE -Wno-array-bounds
                          -Wno-maybe-uninitialized)
+  gmap_add_test(test_pipeline_interaction_outcome interaction_outcome.cpp LIBS gmap::collision)
+  target_compile_options(test_pipeline_interaction_outcome PRIVATE -Wno-array-bounds
+                         -Wno-maybe-uninitialized)
 else()
   message(STATUS "gmap: FCL not found; pipeline test skipped")
 endif()
