@@ -1,11 +1,11 @@
 # gmap-train: training and evaluation of GMAP's networks (CLI11).
 find_package(CLI11 QUIET CONFIG)
-if(NOT CLI11_FOUND)
-  message(STATUS "gmap: gmap-train skipped (needs CLI11)")
+if(NOT CLI11_FOUND OR NOT TARGET gmap::collision)
+  message(STATUS "gmap: gmap-train skipped (needs CLI11 and gmap::collision for Afford-Net's labels)")
   return()
 endif()
 add_executable(gmap-train main.cpp)
-target_link_libraries(gmap-train PRIVATE gmap::gmap CLI11::CLI11)
+target_link_libraries(gmap-train PRIVATE gmap::gmap gmap::collision CLI11::CLI11)
 target_compile_options(gmap-train PRIVATE -Wall -Wextra)
 # The GEMMs dominate training: build the tool for this machine's vector units when the compiler
 # can (the AVX-512 paths of backend::Cpu where the CPU has them).

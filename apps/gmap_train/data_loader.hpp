@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <mutex>
 #include <random>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -61,6 +62,29 @@ inline std::vector<std::filesystem::path> list_samples(const std::vector<std::st
   return out;
 }
 
+/// The samples whose joint_params.json category is one of `categories` (comma separated, as
+/// the files spell them: "StorageFurniture", "Microwave"); all of them when it is empty.
+/// @throws gmap::runtime_error for an unreadable sample or when no sample is left
+inline std::vector<std::filesystem::path> filter_categories(
+    std::vector<std::filesystem::path> samples, const std::string& categories) {
+  if (categories.empty()) return samples;
+  std::vector<std::filesystem::path> out;
+  std::set<std::string> seen;
+  for (auto& s : samples) {
+    const std::string c = gmap::io::read_sample(s).category;
+    seen.insert(c);
+    if (("," + categories + ",").find("," + c + ",") != std::string::npos)
+      out.push_back(std::move(s));
+  }
+  if (out.empty()) {
+    std::string have;
+    for (const auto& c : seen) have += (have.empty() ? "" : ",") + c;
+    gmap::detail::raise<gmap::runtime_error>("filter_categories", "no sample of --categories ",
+                                             categories, "; the data has ", have);
+  }
+  return out;
+}
+
 /// Augmentation settings (all label-preserving).
 struct Augment {
   bool enabled = true;
@@ -79,6 +103,8 @@ struct Example {
   gmap::model::SegTargets<float> seg;
   gmap::model::ParaTargets<float> para;
   std::vector<gmap::Joint<float>> joints;  ///< of `kappas`, in the augmented cloud's frame
+  /// The camera centre (the sample's frame is the camera's) in the augmented cloud's frame.
+  Eigen::Vector3d viewpoint = Eigen::Vector3d::Zero();
 };
 
 /// Reads a sample, augments it with `rng` and resamples it to `points`.
@@ -114,6 +140,7 @@ inline Example make_example(const gmap::io::SampleRecord& r, Eigen::Index points
   std::normal_distribution<double> g(0.0, aug.jitter);
   Mf P(points, 3);
   Example ex;
+  ex.viewpoint = A * (-c) + c;
   ex.labels.resize(std::size_t(points));
   for (Eigen::Index i = 0; i < points; ++i) {
     const Eigen::Index s = pick[std::size_t(i)];

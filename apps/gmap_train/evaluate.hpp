@@ -6,6 +6,9 @@
 /// Para-Net on the true part masks (the paper's Para-Net is conditioned on the selected part),
 /// revolute orientation (°), position (axis-point to true axis line, normalized cloud units),
 /// state (|Δs|·L in °), prismatic orientation (°) and state (|Δs|, normalized), type accuracy.
+/// Afford-Net: on 16 contacts of one part per sample labelled by gmap's own collision-checked
+/// plans (afford_labels.hpp), the accuracy of σ(a_s) > ½, the plan success of the best-scored
+/// contact (top-1) and the contacts' success rate (what a random pick gets).
 #pragma once
 
 #include <cstdio>
@@ -16,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "afford_labels.hpp"
 #include "data_loader.hpp"
 #include "gmap/metrics/instance_iou.hpp"
 #include "gmap/metrics/joint_errors.hpp"
@@ -35,7 +39,10 @@ struct EvalOptions {
 /// Running means of one table.
 struct EvalTable {
   double miou = 0, rev_ori = 0, rev_pos = 0, rev_state = 0, pri_ori = 0, pri_state = 0, type = 0;
-  long samples = 0, revolute = 0, prismatic = 0, joints = 0;
+  /// Afford-Net against gmap's own plan labels (afford_labels.hpp): accuracy of σ(a_s) > ½ over
+  /// every query, success of the best-scored query per sample, and the queries' success rate.
+  double afford_acc = 0, afford_top1 = 0, afford_base = 0;
+  long samples = 0, revolute = 0, prismatic = 0, joints = 0, afford_queries = 0, afford_sets = 0;
 };
 
 /// Evaluates one weights file; returns the table (also written to out.md and out.csv).
@@ -48,6 +55,7 @@ inline EvalTable evaluate(const EvalOptions& o) {
   std::map<std::string, EvalTable> per_category;
   Augment none;
   none.enabled = false;
+  typename gmap::model::AffordNet<float>::ScoreCache score_cache;
   for (const auto& path : samples) {
     gmap::io::SampleRecord r;
     try {
@@ -67,6 +75,34 @@ inline EvalTable evaluate(const EvalOptions& o) {
     const auto seg = net.segment(cloud);
     EvalTable* tabs[2] = {&t, &per_category[r.category]};
     const double miou = gmap::metrics::instance_miou(seg.part_label, ex.labels).miou;
+    // Afford-Net: labelled queries on one part (seeded by the sample's position in the split).
+    double acc = 0, top1 = 0, base = 0;
+    std::vector<AffordQuery> queries;
+    {
+      std::mt19937_64 qrng(Loader::gmap_seed(0, std::uint64_t(&path - samples.data()), 5));
+      queries = afford_queries(ex, AffordSampling{}, qrng);
+    }
+    if (!queries.empty()) {
+      const Eigen::Index m = Eigen::Index(queries.size());
+      Mf Fq(m, cfg.feature_dim()), R9(m, 9);
+      std::vector<int> a;
+      for (Eigen::Index i = 0; i < m; ++i) {
+        const auto& q = queries[std::size_t(i)];
+        Fq.row(i) = seg.features.row(q.point);
+        for (int r = 0; r < 3; ++r)
+          for (int c = 0; c < 3; ++c) R9(i, 3 * r + c) = q.R(r, c);
+        a.push_back(q.action);
+      }
+      const Mf logit = net.afford().score(Fq, R9, a, score_cache);
+      Eigen::Index best = 0;
+      for (Eigen::Index i = 0; i < m; ++i) {
+        const bool ok = queries[std::size_t(i)].success > 0.5f;
+        acc += (logit(i, 0) > 0) == ok;
+        base += ok;
+        if (logit(i, 0) > logit(best, 0)) best = i;
+      }
+      top1 = queries[std::size_t(best)].success;
+    }
     std::vector<gmap::Joint<float>> joints;
     if (!ex.kappas.empty()) {
       gmap::model::SegmentationOutput<float> truth = seg;
@@ -76,6 +112,11 @@ inline EvalTable evaluate(const EvalOptions& o) {
     for (EvalTable* tab : tabs) {
       tab->miou += miou;
       ++tab->samples;
+      if (!queries.empty()) {
+        tab->afford_acc += acc, tab->afford_base += base;
+        tab->afford_queries += long(queries.size());
+        tab->afford_top1 += top1, ++tab->afford_sets;
+      }
       for (std::size_t k = 0; k < joints.size(); ++k) {
         const auto& p = joints[k];
         const auto& g = ex.joints[k];
@@ -104,24 +145,40 @@ inline EvalTable evaluate(const EvalOptions& o) {
           x.rev_state /= double(x.revolute);
     if (x.prismatic) x.pri_ori /= double(x.prismatic), x.pri_state /= double(x.prismatic);
     if (x.joints) x.type /= double(x.joints);
+    if (x.afford_queries)
+      x.afford_acc /= double(x.afford_queries), x.afford_base /= double(x.afford_queries);
+    if (x.afford_sets) x.afford_top1 /= double(x.afford_sets);
   };
   finish(t);
   for (auto& [k, v] : per_category) finish(v);
   std::ostringstream md, csv;
   auto row = [&](const std::string& name, const EvalTable& x) {
     char b[512];
-    std::snprintf(b, sizeof b, "| %s | %ld | %.1f | %.2f | %.3f | %.2f | %.2f | %.3f | %.1f |\n",
+    std::snprintf(b, sizeof b,
+                  "| %s | %ld | %.1f | %.2f | %.3f | %.2f | %.2f | %.3f | %.1f | %.1f | %.1f | "
+                  "%.1f |\n",
                   name.c_str(), x.samples, 100 * x.miou, x.rev_ori, x.rev_pos, x.rev_state,
-                  x.pri_ori, x.pri_state, 100 * x.type);
+                  x.pri_ori, x.pri_state, 100 * x.type, 100 * x.afford_acc, 100 * x.afford_top1,
+                  100 * x.afford_base);
     md << b;
     csv << name << ',' << x.samples << ',' << 100 * x.miou << ',' << x.rev_ori << ',' << x.rev_pos
         << ',' << x.rev_state << ',' << x.pri_ori << ',' << x.pri_state << ',' << 100 * x.type
+        << ',' << 100 * x.afford_acc << ',' << 100 * x.afford_top1 << ',' << 100 * x.afford_base
         << '\n';
   };
-  md << "# " << o.title << "\n\nweights: `" << o.weights.filename().string() << "`, split: `"
-     << o.split << "`\n\n| set | samples | mIoU % | rev. ori ° | rev. pos | rev. state ° | "
-     << "pris. ori ° | pris. state | type acc % |\n|---|---|---|---|---|---|---|---|---|\n";
-  csv << "set,samples,miou,rev_ori_deg,rev_pos,rev_state_deg,pris_ori_deg,pris_state,type_acc\n";
+  std::string step = "?";
+  {
+    gmap::io::Metadata meta;
+    gmap::io::read_safetensors(o.weights, &meta);
+    if (auto it = meta.find("train.step"); it != meta.end()) step = it->second;
+  }
+  md << "# " << o.title << "\n\nweights: `" << o.weights.filename().string() << "` (training step "
+     << step << "), split: `" << o.split
+     << "`\n\n| set | samples | mIoU % | rev. ori ° | rev. pos | rev. state ° | "
+     << "pris. ori ° | pris. state | type acc % | afford acc % | afford top-1 % | plan success % "
+     << "|\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  csv << "set,samples,miou,rev_ori_deg,rev_pos,rev_state_deg,pris_ori_deg,pris_state,type_acc,"
+         "afford_acc,afford_top1,plan_success\n";
   row("all", t);
   for (const auto& [k, v] : per_category) row(k, v);
   // Both reports are written to temporary files first and renamed only when both are complete,

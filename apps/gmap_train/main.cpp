@@ -1,6 +1,7 @@
 // gmap-train: trains GMAP's networks on GMAP-layout datasets (gmap-data), in C++ on the CPU.
 //   gmap-train seg  --data DIR [--data DIR2] --out RUN [--steps N --batch B --lr LR --seed S]
 //   gmap-train para --data DIR --out RUN --init RUN/model.safetensors   (Para-Net only)
+//   gmap-train afford --data DIR --init RUN/model.safetensors --out RUN2  (Afford-Net heads)
 //   gmap-train eval --weights W --data DIR --split test --out REPORT     (Markdown + CSV)
 //   gmap-train pretrain --shapes DIR [--shapes DIR2] --out RUN   (Point-MAE, unlabelled shapes)
 //   gmap-train export --checkpoint RUN/checkpoint.safetensors --out W.safetensors [--dtype f16]
@@ -9,6 +10,7 @@
 #include <CLI/CLI.hpp>
 #include <cstdio>
 
+#include "afford.hpp"
 #include "evaluate.hpp"
 #include "export.hpp"
 #include "finetune.hpp"
@@ -19,6 +21,8 @@ namespace {
 void add_common(CLI::App* c, gmap_train::FinetuneOptions& o, std::string& config) {
   c->add_option("--data", o.data, "dataset folder(s) written by gmap-data")->required();
   c->add_option("--split", o.split, "split file to train on (train, val, test, all)");
+  c->add_option("--categories", o.categories,
+                "train only on these categories (comma separated, e.g. StorageFurniture)");
   c->add_option("--out", o.out, "run folder (checkpoint, log.csv, model.safetensors)")->required();
   c->add_option("--init", o.init, "weights to start from (pre-trained trunk or a seg run)");
   c->add_option("--config", config, "tiny, base, or a Config string (key=value;...)");
@@ -48,7 +52,8 @@ gmap::model::Config parse_config(const std::string& s) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"gmap-train: train GMAP's networks (Seg-Net, Para-Net) on GMAP-layout datasets"};
+  CLI::App app{
+      "gmap-train: train GMAP's networks (Seg-Net, Para-Net, Afford-Net) on GMAP-layout datasets"};
   app.require_subcommand(1);
   gmap_train::FinetuneOptions seg, para;
   std::string seg_config = "tiny", para_config = "tiny";
@@ -56,6 +61,29 @@ int main(int argc, char** argv) {
   add_common(s, seg, seg_config);
   auto* p = app.add_subcommand("para", "fine-tune the trunk with Para-Net only");
   add_common(p, para, para_config);
+  gmap_train::AffordOptions af;
+  auto* a = app.add_subcommand("afford", "train Afford-Net's heads on a seg run's frozen trunk");
+  a->add_option("--data", af.data, "dataset folder(s) written by gmap-data")->required();
+  a->add_option("--split", af.split, "split file to train on (train, val, test, all)");
+  a->add_option("--out", af.out, "run folder (checkpoint, log.csv, model.safetensors)")->required();
+  a->add_option("--init", af.init, "weights of a seg run (RUN/model.safetensors)")->required();
+  a->add_option("--steps", af.steps, "optimizer steps");
+  a->add_option("--warmup", af.warmup, "linear warm-up steps");
+  a->add_option("--batch", af.batch, "examples per step");
+  a->add_option("--proposals", af.proposals, "rotation proposals per point (Min-of-N's n)");
+  a->add_option("--contacts", af.sampling.contacts, "labelled contacts per example");
+  a->add_option("--lr", af.lr, "peak learning rate (AdamW)");
+  a->add_option("--min-lr", af.min_lr, "final learning rate of the cosine");
+  a->add_option("--weight-decay", af.weight_decay, "AdamW decoupled weight decay");
+  a->add_option("--clip", af.clip, "gradient norm clip");
+  a->add_option("--seed", af.seed, "seed of the data order, augmentation and contacts");
+  a->add_option("--checkpoint-every", af.checkpoint_every, "steps between checkpoints");
+  a->add_option("--stop-at", af.stop_at, "stop after this step (resumable); default: --steps");
+  a->add_flag("--resume", af.resume, "continue from RUN/checkpoint.safetensors");
+  a->add_flag(
+      "--no-augment", [&](std::int64_t) { af.augment.enabled = false; }, "no augmentation");
+  a->add_flag(
+      "--quiet", [&](std::int64_t) { af.progress = false; }, "no progress line");
   gmap_train::EvalOptions ev;
   auto* e = app.add_subcommand("eval", "the paper's metrics on a split (Markdown and CSV)");
   e->add_option("--weights", ev.weights, "a model.safetensors")->required();
@@ -105,6 +133,8 @@ int main(int argc, char** argv) {
       para.config = parse_config(para_config);
       para.seg = false;
       gmap_train::finetune(para);
+    } else if (*a) {
+      gmap_train::afford(af);
     } else if (*e) {
       gmap_train::evaluate(ev);
     } else if (*pt) {

@@ -11,6 +11,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -73,21 +74,24 @@ std::string seg_args(const fs::path& out, int steps, const gmap::model::Config& 
          out.string();
 }
 
-// log.csv as rows of numbers (the header checked).
-std::vector<std::vector<double>> read_log(const fs::path& p) {
+// log.csv as rows of numbers (the header checked, every row as wide as it).
+constexpr const char* kSegHeader =
+    "step,lr,loss,movable,part,offset,type,orientation,position,state,range,grad_norm,"
+    "samples_per_s";
+std::vector<std::vector<double>> read_log(const fs::path& p,
+                                          const std::string& header = kSegHeader) {
   std::istringstream in(slurp(p));
   std::string line;
   std::getline(in, line);
-  EXPECT_EQ(line,
-            "step,lr,loss,movable,part,offset,type,orientation,position,state,range,grad_norm,"
-            "samples_per_s");
+  EXPECT_EQ(line, header);
+  const auto columns = std::size_t(std::count(header.begin(), header.end(), ',') + 1);
   std::vector<std::vector<double>> rows;
   while (std::getline(in, line)) {
     std::vector<double> r;
     std::istringstream cells(line);
     std::string cell;
     while (std::getline(cells, cell, ',')) r.push_back(std::stod(cell));
-    EXPECT_EQ(r.size(), 13u) << line;
+    EXPECT_EQ(r.size(), columns) << line;
     rows.push_back(r);
   }
   return rows;
@@ -238,17 +242,35 @@ TEST_F(GmapTrain, EvalWritesBothReports) {
   const std::string md = slurp(rep.string() + ".md"), csv = slurp(rep.string() + ".csv");
   EXPECT_EQ(md.rfind("# Micro\n", 0), 0u) << md;
   EXPECT_NE(md.find("| set | samples | mIoU % | rev. ori ° | rev. pos | rev. state ° | "
-                    "pris. ori ° | pris. state | type acc % |"),
+                    "pris. ori ° | pris. state | type acc % | afford acc % | afford top-1 % | "
+                    "plan success % |"),
             std::string::npos)
       << md;
+  EXPECT_NE(md.find("(training step 4)"), std::string::npos) << md;
   EXPECT_NE(md.find("\n| all | 8 | "), std::string::npos) << md;
   EXPECT_EQ(csv.rfind("set,samples,miou,rev_ori_deg,rev_pos,rev_state_deg,pris_ori_deg,pris_state,"
-                      "type_acc\nall,8,",
+                      "type_acc,afford_acc,afford_top1,plan_success\nall,8,",
                       0),
             0u)
       << csv;
   EXPECT_NE(csv.find("\nMicrowave,4,"), std::string::npos) << csv;
   EXPECT_NE(csv.find("\nStorageFurniture,4,"), std::string::npos) << csv;
+  // The affordance columns: percentages, the top-1 and base rates of labelled contacts.
+  {
+    std::istringstream rows(csv);
+    std::string line, cell;
+    std::getline(rows, line);
+    std::getline(rows, line);
+    std::vector<double> v;
+    std::istringstream cells(line);
+    std::getline(cells, cell, ',');
+    while (std::getline(cells, cell, ',')) v.push_back(std::stod(cell));
+    ASSERT_EQ(v.size(), 11u) << line;
+    for (int k : {8, 9, 10}) {
+      EXPECT_GE(v[std::size_t(k)], 0.0) << line;
+      EXPECT_LE(v[std::size_t(k)], 100.0) << line;
+    }
+  }
   EXPECT_TRUE(temporaries(kRoot / "reports").empty());
 }
 
@@ -459,4 +481,71 @@ TEST_F(GmapTrain, PretrainWritesWeightsThatSegInitLoads) {
       0);
   EXPECT_NE(slurp(log).find("mis-shaped"), std::string::npos) << slurp(log);
   EXPECT_FALSE(fs::exists(kRoot / "seg_wide"));
+}
+
+TEST_F(GmapTrain, AffordTrainsTheHeadsOnAFrozenTrunkAndResumes) {
+  const fs::path S = kRoot / "afford_seg", log = kRoot / "afford.log";
+  ASSERT_EQ(train(seg_args(S, 4), log), 0) << slurp(log);
+  const fs::path init = S / "model.safetensors";
+  auto afford_args = [&](const fs::path& out) {
+    return "afford --data " + kData.string() + " --split all --init " + init.string() +
+           " --steps 8 --warmup 1 --batch 4 --contacts 8 --proposals 4 --lr 3e-3 --seed 5 "
+           "--checkpoint-every 2 --quiet --out " +
+           out.string();
+  };
+  const fs::path A = kRoot / "afford_A", B = kRoot / "afford_B";
+  ASSERT_EQ(train(afford_args(A), log), 0) << slurp(log);
+  // The log: every step, finite, rates and accuracies in [0, 1]; both outcomes occur.
+  const auto rows = read_log(A / "log.csv",
+                             "step,lr,loss,score_bce,proposal_angle,success_rate,score_accuracy,"
+                             "grad_norm,samples_per_s");
+  for (const auto& r : rows) {
+    ASSERT_EQ(r.size(), 9u);
+    for (double x : r) EXPECT_TRUE(std::isfinite(x));
+    for (int k : {5, 6}) {
+      EXPECT_GE(r[std::size_t(k)], 0.0);
+      EXPECT_LE(r[std::size_t(k)], 1.0);
+    }
+  }
+  ASSERT_EQ(rows.size(), 8u);
+  double successes = 0;
+  for (const auto& r : rows) successes += r[5];
+  EXPECT_GT(successes, 0.0) << "no contact of 8 steps succeeded: the labels carry nothing";
+  EXPECT_LT(successes, 8.0) << "every contact succeeded: the labels carry nothing";
+  // The trunk and the other heads are the init's, bit for bit; Afford-Net's tensors changed.
+  const auto before = gmap::io::read_safetensors(init);
+  const auto after = gmap::io::read_safetensors(A / "model.safetensors");
+  ASSERT_EQ(before.size(), after.size());
+  std::size_t changed = 0;
+  for (const auto& [name, t] : before) {
+    ASSERT_TRUE(after.count(name)) << name;
+    const bool same = t.values == after.at(name).values;
+    if (name.rfind("afford.", 0) == 0)
+      changed += !same;
+    else
+      EXPECT_TRUE(same) << name << " changed; the trunk must stay frozen";
+  }
+  EXPECT_GT(changed, 0u);
+  // Stopped at 4 and resumed: the same bytes as the uninterrupted run.
+  ASSERT_EQ(train(afford_args(B) + " --stop-at 4", log), 0) << slurp(log);
+  ASSERT_EQ(train(afford_args(B) + " --resume", log), 0) << slurp(log);
+  EXPECT_EQ(slurp(A / "model.safetensors"), slurp(B / "model.safetensors"));
+  EXPECT_EQ(slurp(A / "checkpoint.safetensors"), slurp(B / "checkpoint.safetensors"));
+  // Its checkpoint exports like a seg run's, and loads.
+  const fs::path w = kRoot / "afford16.safetensors";
+  ASSERT_EQ(run(GMAP_TRAIN_EXE,
+                "export --checkpoint " + (A / "checkpoint.safetensors").string() + " --out " +
+                    w.string() + " --dtype f16",
+                log),
+            0)
+      << slurp(log);
+  EXPECT_EQ(gmap::model::Gmap<float>::from_file(w).config(), micro());
+  // Without an init, or with a file that is not weights: a clear error and no run folder.
+  const fs::path C = kRoot / "afford_C";
+  EXPECT_NE(train("afford --data " + kData.string() + " --quiet --init " +
+                      (kRoot / "missing.safetensors").string() + " --out " + C.string(),
+                  log),
+            0);
+  EXPECT_NE(slurp(log).find("gmap-train"), std::string::npos) << slurp(log);
+  EXPECT_FALSE(fs::exists(C));
 }
