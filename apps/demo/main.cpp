@@ -14,18 +14,19 @@
 //      perceives with the ground truth instead, and so does the demo, saying so, when the learned
 //      perception cannot execute the command; the action (pull when s' > s, push when s' < s)
 //      follows from the command before any contact is chosen;
-//   5. (steps 3–5 are gmap::Pipeline, with the perception policy above and
-//      gmap::GeometricAffordance as its affordance policy) contact candidates on the part are
-//      scored (leverage about the axis for a hinge, front-most for a drawer: a geometric stand-in
-//      for Afford-Net's action score), the gripper approaches against the estimated surface
-//      normal, and the best candidate whose approach and articulated motion are collision-free
-//      against the static points (FCL octree) is kept;
+//   5. (steps 3–5 are gmap::Pipeline, with the perception policy above) contact candidates on
+//      the part are scored by Afford-Net (gmap::GmapAffordance: rotation proposals, eq. 14, and
+//      their success scores, eq. 16) when the weights come from a `gmap-train afford` run, else
+//      (or with --geometric-affordance, and always with the ground truth) by
+//      gmap::GeometricAffordance (leverage about the axis for a hinge, front-most for a drawer,
+//      the gripper against the estimated surface normal); the best candidate whose approach and
+//      articulated motion are collision-free against the static points (FCL octree) is kept;
 //   6. the plan (approach, articulate from s to s', retreat; time-scaled) is printed and written.
 //
 // Output: out/gmap_demo.ply (cloud coloured by part, the joint axis, the gripper path) and
 // out/gmap_demo_plan.csv (t, phase, s, x, y, z, qw, qx, qy, qz in the camera frame).
 // Usage: gmap-demo [--category NAME] [--seed S] [--command TEXT] [--points N] [--out DIR]
-//                  [--weights FILE] [--ground-truth]
+//                  [--weights FILE] [--ground-truth] [--geometric-affordance]
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <chrono>
@@ -34,12 +35,14 @@
 #include <exception>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "gmap/collision.hpp"
 #include "gmap/geometry.hpp"
 #include "gmap/io/ply.hpp"
+#include "gmap/io/safetensors.hpp"
 #include "gmap/kinematics.hpp"
 #include "gmap/metrics/instance_iou.hpp"
 #include "gmap/metrics/joint_errors.hpp"
@@ -66,6 +69,7 @@ struct Args {
   std::string out = "out";
   std::string weights = GMAP_DEFAULT_WEIGHTS;
   bool ground_truth = false;
+  bool geometric_affordance = false;
 };
 
 Args parse_args(int argc, char** argv) {
@@ -90,11 +94,14 @@ Args parse_args(int argc, char** argv) {
       a.weights = value();
     else if (k == "--ground-truth")
       a.ground_truth = true;
+    else if (k == "--geometric-affordance")
+      a.geometric_affordance = true;
     else if (k == "--help" || k == "-h") {
       std::printf(
           "usage: gmap-demo [--category storage_furniture|microwave|oven|dishwasher|refrigerator|"
           "safe|table|washing_machine] [--seed S] [--command TEXT] [--points N] [--out DIR]\n"
-          "                 [--weights FILE (default %s)] [--ground-truth]\n",
+          "                 [--weights FILE (default %s)] [--ground-truth] "
+          "[--geometric-affordance]\n",
           GMAP_DEFAULT_WEIGHTS);
       std::exit(0);
     } else {
@@ -174,24 +181,40 @@ int main(int argc, char** argv) {
     const gmap::Command cmd = gmap::Command::parse(args.command);
     using Result = gmap::PipelineResult<double>;
     Result result;
-    bool learned = false;
+    bool learned = false, afford_learned = false;
     std::string fallback;
     if (!args.ground_truth) {
       if (!std::filesystem::exists(args.weights))
         throw gmap::runtime_error("[gmap] gmap-demo: no weights at '" + args.weights +
                                   "'; pass --weights FILE (gmap-train export) or --ground-truth");
-      gmap::Pipeline<double, gmap::GmapPerception<double>> learned_pipeline{
-          gmap::GmapPerception<double>(std::filesystem::path(args.weights))};
-      try {
-        result = learned_pipeline.run(sample.points, cmd);
-        learned = result.found;
-        if (!learned) fallback = "no collision-free contact on the perceived part";
-      } catch (const std::exception& e) {  // any refusal of the learned perception's output
-        fallback = e.what();
-        result.segmentation = {};
+      // Afford-Net scores the contacts when the weights come from a `gmap-train afford` run
+      // (train.run names it); otherwise the geometric leverage stands in for it.
+      gmap::io::Metadata meta;
+      gmap::io::read_safetensors(args.weights, &meta);
+      afford_learned =
+          !args.geometric_affordance && meta["train.run"].find("|afford|") != std::string::npos;
+      gmap::GmapPerception<double> perception{std::filesystem::path(args.weights)};
+      std::shared_ptr<const gmap::model::SegmentationOutput<double>> seg;
+      auto run_learned = [&](auto& pipeline) {
+        try {
+          result = pipeline.run(sample.points, cmd);
+          learned = result.found;
+          if (!learned) fallback = "no collision-free contact on the perceived part";
+        } catch (const std::exception& e) {  // any refusal of the learned perception's output
+          fallback = e.what();
+          result.segmentation = {};
+        }
+        seg = pipeline.perceiver().last();
+      };
+      if (afford_learned) {
+        gmap::Pipeline<double, gmap::GmapPerception<double>, gmap::GmapAffordance<double>> p{
+            perception, gmap::GmapAffordance<double>(perception.network())};
+        run_learned(p);
+      } else {
+        gmap::Pipeline<double, gmap::GmapPerception<double>> p{perception};
+        run_learned(p);
       }
       // The learned perception next to the ground truth.
-      const auto seg = learned_pipeline.perceiver().last();
       if (!seg)
         throw gmap::runtime_error("[gmap] gmap-demo: the learned perception failed: " + fallback);
       std::printf("[3] perception: GMAP-Tiny (%s, %ld x %ld point features, %.1f ms)\n",
@@ -251,8 +274,10 @@ int main(int argc, char** argv) {
                 joint.origin.z(), joint.range,
                 joint.type == gmap::JointType::revolute ? "rad" : "m");
     std::printf(
-        "[5] contacts: %zu candidates on %ld part points, FCL octree of the static points\n",
-        result.candidates, long(result.part_points));
+        "[5] contacts: %zu candidates on %ld part points scored by %s, FCL octree of the static "
+        "points\n",
+        result.candidates, long(result.part_points),
+        learned && afford_learned ? "Afford-Net" : "geometric leverage");
     if (!result.found) {
       std::printf("    no collision-free contact: the command cannot be executed safely\n");
       return 2;
