@@ -13,7 +13,7 @@ function(gmap_add_benchmark name source)
 endfunction()
 
 # Each area owns its benchmarks/<area>/CMakeLists.txt.
-foreach(area geometry nn kinematics collision scene pipeline model)
+foreach(area geometry nn kinematics collision scene pipeline model train)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()
