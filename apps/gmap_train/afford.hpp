@@ -67,6 +67,16 @@ inline std::int64_t afford(const AffordOptions& o) {
                              "|n=" + std::to_string(o.proposals) +
                              "|contacts=" + std::to_string(o.sampling.contacts);
   RunFolder run(o.out, run_id, o.resume, fn, "seed, batch, proposals and contacts");
+  // The trunk's own training step travels with the heads' (export copies it, eval prints it).
+  std::string trunk_step = "?";
+  {
+    gmap::io::Metadata init_meta;
+    gmap::io::read_safetensors(o.init, &init_meta);
+    if (auto it = init_meta.find("train.step"); it != init_meta.end()) trunk_step = it->second;
+    if (auto it = init_meta.find("train.trunk_step"); it != init_meta.end())
+      trunk_step = it->second;
+  }
+  run.set_metadata({{"train.trunk_step", trunk_step}});
   auto all = net.parameters();             // saved whole, so the checkpoint exports as any other
   auto heads = net.afford().parameters();  // the only ones trained
   gmap::nn::AdamW<float> adamw = make_adamw(heads, o.lr, o.weight_decay);
@@ -157,7 +167,9 @@ inline std::int64_t afford(const AffordOptions& o) {
   }
   if (o.progress) std::fputc('\n', stderr);
   run.save(step, all, adamw);
-  gmap::io::Metadata meta{{"train.step", std::to_string(step)}, {"train.run", run_id}};
+  gmap::io::Metadata meta{{"train.step", std::to_string(step)},
+                          {"train.run", run_id},
+                          {"train.trunk_step", trunk_step}};
   net.save(o.out / "model.safetensors", gmap::io::DType::F32, meta);
   return step;
 }

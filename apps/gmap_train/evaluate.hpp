@@ -171,6 +171,8 @@ inline EvalTable evaluate(const EvalOptions& o) {
     gmap::io::Metadata meta;
     gmap::io::read_safetensors(o.weights, &meta);
     if (auto it = meta.find("train.step"); it != meta.end()) step = it->second;
+    if (auto it = meta.find("train.trunk_step"); it != meta.end())
+      step += ", trunk step " + it->second;
   }
   md << "# " << o.title << "\n\nweights: `" << o.weights.filename().string() << "` (training step "
      << step << "), split: `" << o.split

@@ -1,7 +1,8 @@
 /// @file
 /// gmap-train export: the model weights of a training checkpoint (save_training_state's
 /// `model.<name>` tensors) as a Gmap weights file (Gmap::save: F32 or F16, metadata gmap.format,
-/// gmap.config, plus the run's train.step and train.run), written through a temporary file that
+/// gmap.config, plus the run's train.step and train.run, and train.trunk_step for an afford
+/// run), written through a temporary file that
 /// is renamed on success. The Config comes from the checkpoint's `train.run` metadata (the text
 /// before its first '|'), so the file loads with Gmap::from_file.
 #pragma once
@@ -108,6 +109,7 @@ inline std::int64_t export_weights(const ExportOptions& o) {
                                                " (", ec.message(), "); pass a writable --out");
   }
   gmap::io::Metadata extra{{"train.step", std::to_string(step)}, {"train.run", run->second}};
+  if (const auto t = meta.find("train.trunk_step"); t != meta.end()) extra.insert(*t);
   try {
     net.save(o.out, dtype, extra);
   } catch (const std::exception& e) {

@@ -181,13 +181,19 @@ class RunFolder {
     return log_;
   }
 
-  /// Writes the checkpoint (atomically: the previous one stays if the write fails).
+  /// Writes the checkpoint (atomically: the previous one stays if the write fails), with
+  /// train.run, train.step and the `metadata` given to set_metadata.
   void save(std::int64_t step, const std::vector<gmap::nn::Parameter<float>>& params,
             const gmap::nn::AdamW<float>& adamw) {
-    gmap::io::Metadata extra{{"train.run", run_id_}, {"train.step", std::to_string(step)}};
+    gmap::io::Metadata extra = metadata_;
+    extra["train.run"] = run_id_;
+    extra["train.step"] = std::to_string(step);
     gmap::nn::save_training_state(ckpt_, params, adamw, extra);
     saved_ = true;
   }
+
+  /// More metadata for every checkpoint (keys not starting with "gmap.").
+  void set_metadata(gmap::io::Metadata m) { metadata_ = std::move(m); }
 
   /// The progress line: step, loss, rate and ETA since open_log.
   void progress(std::int64_t step, std::int64_t steps, double loss, double batch) const {
@@ -203,6 +209,7 @@ class RunFolder {
   std::string run_id_, fn_;
   bool resuming_ = false, opened_ = false, made_folder_ = false, made_log_ = false, saved_ = false;
   std::ofstream log_;
+  gmap::io::Metadata metadata_;
   std::chrono::steady_clock::time_point t0_;
   std::int64_t start_ = 0;
 };

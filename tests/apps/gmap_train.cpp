@@ -540,6 +540,12 @@ TEST_F(GmapTrain, AffordTrainsTheHeadsOnAFrozenTrunkAndResumes) {
             0)
       << slurp(log);
   EXPECT_EQ(gmap::model::Gmap<float>::from_file(w).config(), micro());
+  {
+    gmap::io::Metadata meta;
+    gmap::io::read_safetensors(w, &meta);
+    EXPECT_EQ(meta["train.step"], "8");
+    EXPECT_EQ(meta["train.trunk_step"], "4");  // the seg run's step, carried through
+  }
   // Without an init, or with a file that is not weights: a clear error and no run folder.
   const fs::path C = kRoot / "afford_C";
   EXPECT_NE(train("afford --data " + kData.string() + " --quiet --init " +
