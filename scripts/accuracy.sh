@@ -12,6 +12,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 weights=${1:-data/weights/gmap-tiny.safetensors}
 scratch=${GMAP_SCRATCH_WEIGHTS:-data/weights/ablation/gmap-tiny-scratch.safetensors}
+pretrained=${GMAP_PRETRAINED_WEIGHTS:-data/weights/ablation/gmap-tiny-pretrained-1000.safetensors}
 storage=${GMAP_STORAGE_WEIGHTS:-data/weights/ablation/gmap-tiny-para-storage.safetensors}
 build=${GMAP_BUILD_DIR:-build}
 data=${GMAP_DATA_DIR:-datasets}
@@ -50,7 +51,11 @@ compute() {  # log.csv label: steps, samples and hours from the log's rates (col
 }
 evaluate "$weights" shipped
 have_scratch=0 have_storage=0
-[[ -f "$scratch" ]] && { evaluate "$scratch" scratch; have_scratch=1; }
+[[ -f "$scratch" && -f "$pretrained" ]] && {
+  evaluate "$scratch" scratch
+  evaluate "$pretrained" pretrained
+  have_scratch=1
+}
 [[ -f "$storage" ]] && {
   "$bin/gmap-train" eval --weights "$storage" --data "$data/procedural" --split test \
     --out "$tmp/storage" --title "Para-Net trained on storage furniture only" > /dev/null
@@ -88,16 +93,18 @@ out=docs/accuracy.md
   echo "## Ablation: w/o pre-training (the paper's rows \"w/o pre-training\")"
   echo
   if ((have_scratch)); then
-    echo "The same fine-tuning command from random initialisation (\`$scratch\`, training step"
-    echo "$(step_of "$tmp/scratch-real.md")) beside the shipped weights (pre-trained trunk)."
+    echo "The same fine-tuning command and data order from the pre-trained trunk (\`$pretrained\`,"
+    echo "training step $(step_of "$tmp/pretrained-real.md")) and from random initialisation"
+    echo "(\`$scratch\`, training step $(step_of "$tmp/scratch-real.md")): equal compute. Neither"
+    echo "has a trained Afford-Net (its columns are those of the initialisation)."
     echo
     header "$tmp/shipped-real.md" | sed 's/^| set |/| weights, set |/'
-    all_row "$tmp/shipped-procedural.md" "pre-trained, procedural"
+    all_row "$tmp/pretrained-procedural.md" "pre-trained, procedural"
     all_row "$tmp/scratch-procedural.md" "from scratch, procedural"
-    all_row "$tmp/shipped-real.md" "pre-trained, real"
+    all_row "$tmp/pretrained-real.md" "pre-trained, real"
     all_row "$tmp/scratch-real.md" "from scratch, real"
   else
-    echo "Not measured: \`$scratch\` does not exist."
+    echo "Not measured: \`$scratch\` or \`$pretrained\` does not exist."
   fi
   echo
   echo "## Table 2: Para-Net trained on storage furniture only"
