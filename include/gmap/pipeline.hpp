@@ -7,6 +7,7 @@
 #include "gmap/pipeline/gmap_affordance.hpp"
 #include "gmap/pipeline/gmap_perception.hpp"
 #include "gmap/pipeline/ground_truth_perception.hpp"
+#include "gmap/pipeline/interaction_outcome.hpp"
 #include "gmap/pipeline/part_selection.hpp"
 #include "gmap/pipeline/perception.hpp"
 #include "gmap/pipeline/pipeline.hpp"
