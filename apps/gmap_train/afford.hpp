@@ -92,41 +92,40 @@ inline std::int64_t afford(const AffordOptions& o) {
   typename gmap::model::AffordNet<float>::ProposalCache pc;
   typename gmap::model::AffordNet<float>::ScoreCache sc;
   const Eigen::Index D = net.config().feature_dim(), n = o.proposals;
+  Mf Fq(o.batch * o.sampling.contacts, D);
   std::int64_t step = start;
   const std::int64_t end = o.stop_at >= 0 ? std::min(o.stop_at, o.steps) : o.steps;
   for (; step < end && !g_stop; ++step) {
     const auto ts = std::chrono::steady_clock::now();
     const std::vector<Example> batch = loader.next_batch();
     // The step's queries: features of each example's part points, rotations, actions, labels.
+    // Fq (B·contacts × D, allocated once) holds the first q.size() rows.
     std::vector<AffordQuery> q;
-    Mf Fq(0, D);
     for (std::size_t b = 0; b < batch.size(); ++b) {
       std::mt19937_64 rng(
           Loader::gmap_seed(o.seed, std::uint64_t(step) * std::uint64_t(o.batch) + b, 3));
       const auto qs = afford_queries(batch[b], o.sampling, rng);
       if (qs.empty()) continue;
       const Mf& F = net.features(batch[b].Y, batch[b].Y, cache);
-      const Eigen::Index r0 = Fq.rows();
-      Fq.conservativeResize(r0 + Eigen::Index(qs.size()), D);
-      for (std::size_t j = 0; j < qs.size(); ++j) Fq.row(r0 + Eigen::Index(j)) = F.row(qs[j].point);
-      q.insert(q.end(), qs.begin(), qs.end());
+      for (const auto& x : qs) {
+        Fq.row(Eigen::Index(q.size())) = F.row(x.point);
+        q.push_back(x);
+      }
     }
     net.zero_grad();
     double bce = 0, angle = 0, rate = 0, acc = 0, gn = 0;
     if (!q.empty()) {
       const Eigen::Index m = Eigen::Index(q.size());
-      Mf R9(m, 9), t(m, 1);
-      std::vector<int> a(q.size());
+      const Mf R9 = query_rotations(q);
+      const std::vector<int> a = query_actions(q);
+      Mf t(m, 1);
       Eigen::Index positives = 0;
       for (Eigen::Index i = 0; i < m; ++i) {
-        for (int r = 0; r < 3; ++r)
-          for (int c = 0; c < 3; ++c) R9(i, 3 * r + c) = q[std::size_t(i)].R(r, c);
         t(i, 0) = q[std::size_t(i)].success;
-        a[std::size_t(i)] = q[std::size_t(i)].action;
         positives += q[std::size_t(i)].success > 0.5f;
       }
       // eq. 16–17: the score of every query.
-      const Mf& logit = net.afford().score(Fq, R9, a, sc);
+      const Mf& logit = net.afford().score(Fq.topRows(m), R9, a, sc);
       bce = gmap::loss::binary_cross_entropy_with_logits(logit, t);
       Mf dlogit;
       gmap::loss::binary_cross_entropy_with_logits_backward(logit, t, 1.0f, dlogit);

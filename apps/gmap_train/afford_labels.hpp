@@ -15,6 +15,7 @@
 
 #include "data_loader.hpp"
 #include "gmap/geometry/normal_estimation.hpp"
+#include "gmap/kinematics/grasp_pose.hpp"
 #include "gmap/pipeline/interaction_outcome.hpp"
 
 namespace gmap_train {
@@ -34,18 +35,6 @@ struct AffordSampling {
   double max_perturbation = 1.2;            ///< largest perturbation angle, radians
   gmap::InteractionOptions<double> oracle;  ///< thresholds, gripper, plan (viewpoint: per example)
 };
-
-/// The geometric grasp rotation at a point with normal n (as gmap::Pipeline::grasp_pose):
-/// approach z = −n, fingers closing across `across`.
-inline Eigen::Matrix3d grasp_rotation(const Eigen::Vector3d& n, const Eigen::Vector3d& across) {
-  const Eigen::Vector3d z = -n.normalized();
-  Eigen::Vector3d y = z.cross(across);
-  if (y.norm() < 1e-6) y = z.unitOrthogonal();
-  y.normalize();
-  Eigen::Matrix3d R;
-  R << y.cross(z), y, z;
-  return R;
-}
 
 /// A uniformly random rotation (a normalized Gaussian quaternion).
 inline Eigen::Matrix3d random_rotation(std::mt19937_64& rng) {
@@ -97,7 +86,7 @@ inline std::vector<AffordQuery> afford_queries(const Example& ex, const AffordSa
       std::normal_distribution<double> g(0.0, 1.0);
       const Eigen::Vector3d axis = Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
       R = Eigen::AngleAxisd(s.max_perturbation * u(rng), axis).toRotationMatrix() *
-          grasp_rotation(n, across);
+          gmap::grasp_pose<double>(p, n, across).linear();
     } else {
       R = random_rotation(rng);
     }
@@ -108,6 +97,22 @@ inline std::vector<AffordQuery> afford_queries(const Example& ex, const AffordSa
   }
   if (kappa) *kappa = part;
   return out;
+}
+
+/// The queries' rotations as rows of row-major 3×3 (Afford-Net's layout), #Q × 9.
+inline Mf query_rotations(const std::vector<AffordQuery>& q) {
+  Mf R9(Eigen::Index(q.size()), 9);
+  for (Eigen::Index i = 0; i < R9.rows(); ++i)
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) R9(i, 3 * r + c) = q[std::size_t(i)].R(r, c);
+  return R9;
+}
+
+/// The queries' actions aᵗ (0 push, 1 pull).
+inline std::vector<int> query_actions(const std::vector<AffordQuery>& q) {
+  std::vector<int> a;
+  for (const auto& x : q) a.push_back(x.action);
+  return a;
 }
 
 }  // namespace gmap_train

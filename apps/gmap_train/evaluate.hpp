@@ -84,15 +84,11 @@ inline EvalTable evaluate(const EvalOptions& o) {
     }
     if (!queries.empty()) {
       const Eigen::Index m = Eigen::Index(queries.size());
-      Mf Fq(m, cfg.feature_dim()), R9(m, 9);
-      std::vector<int> a;
-      for (Eigen::Index i = 0; i < m; ++i) {
-        const auto& q = queries[std::size_t(i)];
-        Fq.row(i) = seg.features.row(q.point);
-        for (int r = 0; r < 3; ++r)
-          for (int c = 0; c < 3; ++c) R9(i, 3 * r + c) = q.R(r, c);
-        a.push_back(q.action);
-      }
+      Mf Fq(m, cfg.feature_dim());
+      for (Eigen::Index i = 0; i < m; ++i)
+        Fq.row(i) = seg.features.row(queries[std::size_t(i)].point);
+      const Mf R9 = query_rotations(queries);
+      const std::vector<int> a = query_actions(queries);
       const Mf logit = net.afford().score(Fq, R9, a, score_cache);
       Eigen::Index best = 0;
       for (Eigen::Index i = 0; i < m; ++i) {

@@ -7,14 +7,10 @@
 #pragma once
 
 #include <algorithm>
-#include <atomic>
-#include <charconv>
 #include <chrono>
-#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <string>
 
 #include "data_loader.hpp"
@@ -52,7 +48,6 @@ struct FinetuneOptions {
 ///   (the previous checkpoint stays intact). Everything but an unreadable sample is found before
 ///   the run folder is made; until the first checkpoint, a failure removes what this call made.
 inline std::int64_t finetune(const FinetuneOptions& o) {
-  namespace fs = std::filesystem;
   using gmap::model::Gmap;
   // Everything that can be checked without writing is checked first, so that a bad dataset,
   // config or checkpoint leaves no run folder behind.

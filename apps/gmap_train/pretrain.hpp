@@ -8,9 +8,7 @@
 #pragma once
 
 #include <algorithm>
-#include <charconv>
 #include <chrono>
-#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -49,7 +47,6 @@ struct PretrainOptions {
 /// @throws gmap::runtime_error for unreadable shapes, a checkpoint of another run, or a failed
 ///   write (the previous checkpoint stays intact)
 inline std::int64_t pretrain(const PretrainOptions& o) {
-  namespace fs = std::filesystem;
   using Model = gmap::model::MaskedPointModel<float>;
   if (o.steps < 1 || o.batch < 1 || o.checkpoint_every < 1 || o.warmup < 0 || o.decoder_depth < 1)
     gmap::detail::raise<gmap::runtime_error>("gmap-train pretrain",

@@ -28,6 +28,7 @@
 #include "gmap/core/tolerance.hpp"
 #include "gmap/geometry/normal_estimation.hpp"
 #include "gmap/kinematics/command.hpp"
+#include "gmap/kinematics/grasp_pose.hpp"
 #include "gmap/kinematics/plan.hpp"
 #include "gmap/kinematics/push_pull.hpp"
 #include "gmap/pipeline/affordance.hpp"
@@ -277,17 +278,10 @@ class Pipeline {
     return r;
   }
 
-  /// A gripper pose at p approaching along −n (into the surface, the gripper's +z), the fingers
-  /// closing across `across` (its y axis ⟂ z and `across`).
+  /// gmap::grasp_pose (gmap/kinematics/grasp_pose.hpp): a gripper pose at p approaching along
+  /// −n, the fingers closing across `across`.
   static Iso3 grasp_pose(const Vec3& p, const Vec3& n, const Vec3& across) {
-    const Vec3 z = -n.normalized();
-    Vec3 y = z.cross(across);
-    if (y.norm() < Scalar(1e-6)) y = z.unitOrthogonal();
-    y.normalize();
-    Iso3 T = Iso3::Identity();
-    T.linear() << y.cross(z), y, z;
-    T.translation() = p;
-    return T;
+    return gmap::grasp_pose<Scalar>(p, n, across);
   }
 
  private:
