@@ -4,6 +4,7 @@
 #pragma once
 
 #include "gmap/kinematics/command.hpp"
+#include "gmap/kinematics/grasp_pose.hpp"
 #include "gmap/kinematics/joint.hpp"
 #include "gmap/kinematics/joint_trajectory.hpp"
 #include "gmap/kinematics/plan.hpp"
