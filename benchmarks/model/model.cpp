@@ -170,6 +170,7 @@ void BM_Inference_Torch(benchmark::State& st) {
   torch::NoGradGuard ng;
   gmap::test_torch::TorchGmap t(c, inf.net.state_dict(), torch::kFloat32, false);
   t.train(false);
+  t.factored(st.range(0) != 0);  // 1: the concatenation convs factored as gmap computes them
   std::vector<gmap::PatchScale> ps;
   for (const auto& s : c.scales) ps.push_back({s.centers, s.neighbors});
   gmap::MultiScalePatches<float> patches;
@@ -217,11 +218,14 @@ void BM_Inference_Torch(benchmark::State& st) {
 }
 
 // ---- per stage (gmap, base): analytic FLOPs (a multiply-add = 2), reported as GFLOP/s.
-double mini_pointnet_flops(const model::Config& c) {
-  const double rows = double(c.scales[0].centers * c.scales[0].neighbors);
-  return 2 * rows *
-         double(3 * c.pointnet_a + c.pointnet_a * c.pointnet_b + 2 * c.pointnet_b * c.pointnet_c +
-                c.pointnet_c * c.scales[0].dim);
+// `factored`: the concatenation convs as gmap computes them (the global half once per group or
+// once per cloud, nn::MiniPointNet and model::Pfe), else Point-MAE's literal form.
+double mini_pointnet_flops(const model::Config& c, bool factored = true) {
+  const double groups = double(c.scales[0].centers);
+  const double rows = groups * double(c.scales[0].neighbors);
+  const double a = double(c.pointnet_a), b = double(c.pointnet_b), cc = double(c.pointnet_c);
+  const double per_row = 3 * a + a * b + (factored ? 1 : 2) * b * cc + cc * double(c.scales[0].dim);
+  return 2 * rows * per_row + (factored ? 2 * groups * b * cc : 0);
 }
 double encoder_flops(const model::Config& c) {
   double f = 0;
@@ -245,9 +249,19 @@ double merge_pos_flops(const model::Config& c) {
 double propagation_flops(const model::Config& c, double queries) {
   return 2 * queries * 3 * double(c.propagated_dim());
 }
-double pfe_conv_flops(const model::Config& c, double queries) {
+double pfe_conv_flops(const model::Config& c, double queries, bool factored = true) {
   double f = 0, in = 2 * double(c.propagated_dim());
-  for (auto d : c.pfe_dims) f += 2 * queries * in * double(d), in = double(d);
+  for (std::size_t j = 0; j < c.pfe_dims.size(); ++j) {
+    const double d = double(c.pfe_dims[j]);
+    if (j == 0 && factored) {  // pool·W_gᵀ, T̂ᵢ·W_fᵢᵀ per scale, 3-NN interpolation of each
+      f += 2 * double(c.propagated_dim()) * d;
+      for (const auto& s : c.scales) f += 2 * double(s.centers) * double(s.dim) * d;
+      f += 2 * queries * 3 * d * double(c.scales.size());
+    } else {
+      f += 2 * queries * in * d;
+    }
+    in = d;
+  }
   return f;
 }
 double head_flops(const model::Config& c, double queries) {
@@ -316,8 +330,8 @@ void BM_Stage_Gmap(benchmark::State& st) {
           fp.forward(inf.X, mc.patches.scales[i].centers, *mc.scales[i].out, 3, prop[i]);
       };
       break;
-    case kPfeConvs: {
-      flops = pfe_conv_flops(c, q);
+    case kPfeConvs: {  // the literal form's sizes: a GEMM-rate probe, not what Pfe runs
+      flops = pfe_conv_flops(c, q, false);
       Eigen::Index in = 2 * c.propagated_dim();
       for (auto d : c.pfe_dims) {
         lins.emplace_back(in, d);
@@ -375,8 +389,10 @@ void BM_InferenceFlops(benchmark::State& st) {  // the whole inference's analyti
   const model::Config c = model::Config::base();
   const double q = double(c.points);
   for (auto _ : st) benchmark::DoNotOptimize(q);
-  st.counters["GFLOP"] = 1e-9 * (mini_pointnet_flops(c) + encoder_flops(c) + merge_pos_flops(c) +
-                                 propagation_flops(c, q) + pfe_conv_flops(c, q) + head_flops(c, q));
+  for (bool factored : {false, true})
+    st.counters[factored ? "GFLOP_factored" : "GFLOP_literal"] =
+        1e-9 * (mini_pointnet_flops(c, factored) + encoder_flops(c) + merge_pos_flops(c) +
+                propagation_flops(c, q) + pfe_conv_flops(c, q, factored) + head_flops(c, q));
 }
 
 // ---- GMAP-Tiny training step: forward + backward of Seg-Net's loss (BCE on τ, CE on γ, L1 on
@@ -434,7 +450,13 @@ void BM_TrainStep_Tiny_Gmap(benchmark::State& st) {
 }  // namespace
 
 BENCHMARK(BM_Inference_Gmap)->MinWarmUpTime(1.0)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_Inference_Torch)->MinWarmUpTime(1.0)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Inference_Torch)
+    ->ArgName("factored")
+    ->Arg(0)
+    ->Arg(1)
+    ->MinWarmUpTime(1.0)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK(BM_Stage_Gmap)
     ->ArgName("stage")
     ->DenseRange(0, 7)

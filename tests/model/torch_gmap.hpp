@@ -118,6 +118,12 @@ class TorchGmap {
   /// BatchNorm batch statistics (and running-statistic updates) or evaluation: running
   /// statistics, or the batch's without updates when Config::cloud_norm.
   void train(bool on) { training_ = on; }
+  /// Factored form of the two concatenation convs, as gmap computes them (same function):
+  /// MiniPointNet's conv(2b→c) of [g repeated | f] as (g·W_gᵀ + b) repeated + f·W_fᵀ, and
+  /// PFE's first conv of [pool broadcast | ⊕ᵢ 𝒫ᵢ(T̂ᵢ)] as (pool·W_gᵀ + b) + Σᵢ 𝒫ᵢ(T̂ᵢ·W_fᵢᵀ).
+  /// Off by default (the literal form of Point-MAE's public code): the benchmark runs both, so
+  /// gmap is compared with the stronger libtorch too, and the parity test checks the algebra.
+  void factored(bool on) { factored_ = on; }
 
   /// T̂ᵢ for every scale (eq. 2–4).
   std::vector<torch::Tensor> msfe(const Geometry& g) {
@@ -149,18 +155,36 @@ class TorchGmap {
 
   /// F, N' × D (eq. 5–6) from the tokens.
   torch::Tensor pfe(const Geometry& g, const std::vector<torch::Tensor>& tokens) {
-    std::vector<torch::Tensor> fs;
+    std::vector<torch::Tensor> fs, ws;
     for (std::size_t i = 0; i < tokens.size(); ++i) {
       const auto& idx = g.prop_indices[i];
       const int64_t n = idx.size(0), k = idx.size(1);
-      auto w = propagation_weights(g.Y, g.centers[i], idx);
+      ws.push_back(propagation_weights(g.Y, g.centers[i], idx));
       auto gathered = tokens[i].index_select(0, idx.reshape({-1})).reshape({n, k, -1});
-      fs.push_back((gathered * w.unsqueeze(2)).sum(1));  // eq. 5
+      fs.push_back((gathered * ws.back().unsqueeze(2)).sum(1));  // eq. 5
     }
     auto f = torch::cat(fs, 1);
     auto gl = std::get<0>(f.max(0, true)) + f.mean(0, true);  // eq. 6: M(f) + A(f)
-    auto x = torch::cat({gl.expand({f.size(0), -1}), f}, 1);
-    for (std::size_t j = 0; j < c_.pfe_dims.size(); ++j) {
+    torch::Tensor x;
+    if (factored_) {  // (gl·W_gᵀ + b) + Σᵢ 𝒫ᵢ(T̂ᵢ·W_fᵢᵀ)
+      const auto& W = p("pfe.convs.0.0.weight");
+      const int64_t sd = f.size(1);
+      x = lin_part("pfe.convs.0.0.", gl, 0, sd, true);
+      int64_t off = sd;
+      for (std::size_t i = 0; i < tokens.size(); ++i) {
+        const auto& idx = g.prop_indices[i];
+        const int64_t d = tokens[i].size(1);
+        auto u = torch::matmul(tokens[i], W.narrow(1, off, d).t());
+        x = x + (u.index_select(0, idx.reshape({-1})).reshape({idx.size(0), idx.size(1), -1}) *
+                 ws[i].unsqueeze(2))
+                    .sum(1);
+        off += d;
+      }
+    } else {
+      x = lin("pfe.convs.0.0.", torch::cat({gl.expand({f.size(0), -1}), f}, 1));
+    }
+    x = torch::relu(bn("pfe.convs.0.1.", x));
+    for (std::size_t j = 1; j < c_.pfe_dims.size(); ++j) {
       const std::string p = "pfe.convs." + std::to_string(j) + ".";
       x = torch::relu(bn(p + "1.", lin(p + "0.", x)));
     }
@@ -246,6 +270,13 @@ class TorchGmap {
     auto b = params.find(pre + "bias");
     return torch::linear(x, p(pre + "weight"), b == params.end() ? torch::Tensor() : b->second);
   }
+  /// x·W[:, from : from + width]ᵀ (+ b): a Linear restricted to some of its input columns.
+  torch::Tensor lin_part(const std::string& pre, const torch::Tensor& x, int64_t from,
+                         int64_t width, bool bias) const {
+    auto b = params.find(pre + "bias");
+    return torch::linear(x, p(pre + "weight").narrow(1, from, width),
+                         bias && b != params.end() ? b->second : torch::Tensor());
+  }
   torch::Tensor bn(const std::string& pre, const torch::Tensor& x) {
     auto& rm = buffers.at(pre + "running_mean");
     auto& rv = buffers.at(pre + "running_var");
@@ -280,9 +311,16 @@ class TorchGmap {
     const int64_t b = f.size(1);
     auto f3 = f.reshape({m, k, b});
     auto fg = std::get<0>(f3.max(1, true));
-    auto h = torch::cat({fg.expand({m, k, b}), f3}, 2).reshape({m * k, 2 * b});
-    auto z = lin(pre + "second_conv.3.",
-                 torch::relu(bn(pre + "second_conv.1.", lin(pre + "second_conv.0.", h))));
+    torch::Tensor z1;
+    if (factored_) {  // (g·W_gᵀ + b) repeated + f·W_fᵀ
+      auto gw = lin_part(pre + "second_conv.0.", fg.reshape({m, b}), 0, b, true);
+      auto fw = lin_part(pre + "second_conv.0.", f, b, b, false);
+      z1 = (fw.reshape({m, k, -1}) + gw.unsqueeze(1)).reshape({m * k, -1});
+    } else {
+      auto h = torch::cat({fg.expand({m, k, b}), f3}, 2).reshape({m * k, 2 * b});
+      z1 = lin(pre + "second_conv.0.", h);
+    }
+    auto z = lin(pre + "second_conv.3.", torch::relu(bn(pre + "second_conv.1.", z1)));
     return std::get<0>(z.reshape({m, k, z.size(1)}).max(1));
   }
   /// timm's Attention (qkv bias), one sequence of T tokens.
@@ -308,6 +346,7 @@ class TorchGmap {
   torch::Dtype dtype_;
   double norm_eps_ = 0;
   bool training_ = false;
+  bool factored_ = false;
 };
 
 }  // namespace gmap::test_torch

@@ -109,6 +109,7 @@ struct Case {
   torch::Dtype dtype = torch::kFloat64;
   Eigen::Index n_points = 64, n_queries = 40;
   int grad_tensors = -1;  ///< compare every trainable gradient (−1) or this many, spread out
+  bool torch_factored = false;  ///< libtorch computes the concatenation convs factored, as gmap
 };
 
 /// Runs gmap and libtorch on the same weights and geometry and compares everything.
@@ -132,6 +133,7 @@ void run_parity(const Case& k, std::uint64_t seed) {
   net.train(k.train);
   TorchGmap tnet(c, state, dt, /*grad=*/true);
   tnet.train(k.train);
+  tnet.factored(k.torch_factored);
 
   // Inputs: Y holds some points of X (exact hits of the propagation) and new ones.
   const M X = random_cloud<Scalar>(k.n_points, seed + 2);
@@ -289,6 +291,10 @@ TEST_P(TorchParityDouble, MicroAllOutputsAndGradients) {
   k.tol_out = k.tol_grad = kTolDouble;
   k.floor = 1e-12;
   k.dtype = torch::kFloat64;
+  // gmap (whose concatenation convs are factored) against libtorch's literal form, then against
+  // libtorch's factored form: the algebra holds both ways.
+  run_parity<double, Reference>(k, 31);
+  k.torch_factored = true;
   run_parity<double, Reference>(k, 31);
 }
 

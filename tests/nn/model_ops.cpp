@@ -563,6 +563,50 @@ TEST(FeaturePropagation, PrepareOnceApplyManyTimes) {
   }
 }
 
+TEST(FeaturePropagation, ApplyToAndTransposeToIntoBlocks) {
+  // apply_to / transpose_to write into (or add to) column blocks of wider matrices; they equal
+  // apply and the naive scatter-add, and interpolation commutes with a right product by Wᵀ
+  // (what model::Pfe's factored first conv relies on).
+  Md Q, S;
+  fp_clouds<double>(Q, S, 61);
+  nn::FeaturePropagation<double> fp;
+  nn::FeaturePropagation<double>::Cache c;
+  fp.prepare(Q, S, 3, c);
+  const Md Fs = random_matrix(S.rows(), 4, 62), W = random_matrix(5, 4, 63);
+  const Md y = fp.apply(Fs, c);
+  Md wide = Md::Constant(Q.rows(), 9, 2.0);
+  fp.apply_to(Fs, c, wide.middleCols(3, 4), false);
+  EXPECT_EQ(wide.middleCols(3, 4), y);
+  EXPECT_EQ(wide.leftCols(3), Md::Constant(Q.rows(), 3, 2.0));
+  fp.apply_to(Fs, c, wide.middleCols(3, 4), true);
+  const double tol = 16 * gmap::tol<double>::eps();
+  EXPECT_TRUE(gmap::testing::allclose(wide.middleCols(3, 4), 2 * y, tol, tol).ok);
+  Md yw(Q.rows(), 5);
+  const Md FW = Fs * W.transpose();
+  fp.apply_to(FW, c, yw, false);
+  auto r = gmap::testing::allclose(yw, y * W.transpose(), tol, tol);
+  EXPECT_TRUE(r.ok) << r.report;
+  // transpose_to of any width: the naive scatter of dy through the same weights
+  const Md dy = random_matrix(Q.rows(), 7, 64);
+  Md naive = Md::Zero(S.rows(), 7);
+  for (Eigen::Index q = 0; q < Q.rows(); ++q)
+    for (Eigen::Index k = 0; k < 3; ++k) naive.row(c.indices(q, k)) += c.weights(q, k) * dy.row(q);
+  Md dx = Md::Constant(S.rows(), 10, 1.0);
+  fp.transpose_to(dy, c, dx.rightCols(7), false);
+  EXPECT_TRUE(gmap::testing::allclose(dx.rightCols(7), naive, tol, tol).ok);
+  fp.transpose_to(dy, c, dx.rightCols(7), true);
+  EXPECT_TRUE(gmap::testing::allclose(dx.rightCols(7), 2 * naive, tol, tol).ok);
+  EXPECT_EQ(dx.leftCols(3), Md::Constant(S.rows(), 3, 1.0));
+  // errors: mis-shaped destinations, before prepare
+  EXPECT_THROW(fp.apply_to(Fs, c, wide.leftCols(3), false), gmap::invalid_argument);
+  EXPECT_THROW(fp.apply_to(Fs.topRows(5), c, yw, false), gmap::invalid_argument);
+  EXPECT_THROW(fp.transpose_to(dy, c, dx.leftCols(3), false), gmap::invalid_argument);
+  EXPECT_THROW(fp.transpose_to(dy.topRows(4), c, dx.rightCols(7), false), gmap::invalid_argument);
+  nn::FeaturePropagation<double>::Cache empty;
+  EXPECT_THROW(fp.apply_to(Fs, empty, yw, false), gmap::invalid_argument);
+  EXPECT_THROW(fp.transpose_to(dy, empty, dx.rightCols(7), false), gmap::invalid_argument);
+}
+
 TEST(FeaturePropagation, GradientCheckAndFloatDouble) {
   Md Q, S;
   fp_clouds<double>(Q, S, 50);

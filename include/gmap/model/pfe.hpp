@@ -28,6 +28,13 @@ namespace gmap::model {
 ///           F = θ_conv(h)                               N' × D
 /// with θ_conv = (Linear, BatchNorm1d, ReLU) per entry of Config::pfe_dims, like Point-MAE's
 /// segmentation head's convs. Positions are not differentiated.
+///
+/// The first Linear is computed in factored form, exactly (up to rounding) the same function:
+/// with its weight split by input columns as W = [W_g | W_f₁ … W_fₙ] and 𝒫ᵢ the (sparse,
+/// N' × mᵢ) interpolation matrix, h·Wᵀ + b = 1·(g·W_gᵀ + b) + Σᵢ 𝒫ᵢ(T̂ᵢ·W_fᵢᵀ). The product is
+/// taken on the Σmᵢ tokens instead of the N' points and the N' × 2Σdᵢ matrix h is never
+/// formed: for GMAP-B (N' = 8192, Σmᵢ = 832) this removes 19 of the network's 63 GFLOP. f is
+/// still interpolated, for the max pool. The backward is the transpose of the same form.
 /// Parameter names (after the owner's prefix, e.g. "pfe."): `convs.{j}.0.*` (Linear),
 /// `convs.{j}.1.*` (BatchNorm1d).
 template <class Scalar, class Backend = backend::Cpu>
@@ -38,7 +45,7 @@ class Pfe {
   using BN = nn::BatchNorm1d<Scalar, Backend>;
   using Prop = nn::FeaturePropagation<Scalar, Backend>;
 
-  /// One conv layer's caches.
+  /// One conv layer's caches (the Linear's is unused for the first, factored layer).
   struct ConvCache {
     typename Lin::Cache lin;
     typename BN::Cache bn;
@@ -46,12 +53,17 @@ class Pfe {
   };
   /// Everything one forward keeps.
   struct Cache {
-    std::vector<typename Prop::Cache> props;  ///< per scale
-    Matrix f;                                 ///< N' × Σdᵢ (eq. 5)
+    std::vector<typename Prop::Cache> props;  ///< per scale: neighbours and weights of 𝒫ᵢ
+    std::vector<Matrix> tokens;               ///< T̂ᵢ, mᵢ × dᵢ (for the weight gradient)
+    std::vector<Matrix> u;  ///< T̂ᵢ·W_fᵢᵀ, mᵢ × D₁; after backward its gradient 𝒫ᵢᵀ·dY₁
+    Matrix f;               ///< N' × Σdᵢ (eq. 5)
+    Matrix g;               ///< 1 × Σdᵢ, M(f) + A(f) (eq. 6)
+    Matrix c0;              ///< 1 × D₁, g·W_gᵀ + b
+    Matrix y0;              ///< N' × D₁, the first Linear's output h·Wᵀ + b
     typename nn::MaxPool<Scalar, Backend>::Cache max;
     typename nn::MeanPool<Scalar, Backend>::Cache mean;
     std::vector<ConvCache> convs;
-    Matrix df, dg;
+    Matrix df, dg, ds;
     const Matrix* out = nullptr;  ///< F, N' × D
   };
 
@@ -95,10 +107,11 @@ class Pfe {
       detail::raise<invalid_argument>(fn, "expected ", n, " scales of centres and tokens");
     const Eigen::Index np = Y.rows(), sd = config_.propagated_dim();
     cache.props.resize(n);
-    // eq. 5: f = ⊕ᵢ 𝒫(T̂ᵢ), written straight into the right half of θ_conv's first input
+    cache.tokens.resize(n);
+    cache.u.resize(n);
     cache.convs.resize(lins_.size());
-    Matrix& h = cache.convs[0].lin.x;
-    detail::ensure_shape(h, np, 2 * sd);
+    cache.out = nullptr;
+    // eq. 5: f = ⊕ᵢ 𝒫(T̂ᵢ)
     detail::ensure_shape(cache.f, np, sd);
     Eigen::Index off = 0;
     for (std::size_t i = 0; i < n; ++i) {
@@ -108,18 +121,37 @@ class Pfe {
                                         tokens[i]->cols(), " tokens for ", centers[i]->rows(),
                                         " centres; expected width ", d);
       const Eigen::Index k = std::min<Eigen::Index>(3, centers[i]->rows());
-      const Matrix& fi = prop_.forward(Y, *centers[i], *tokens[i], k, cache.props[i]);
-      cache.f.middleCols(off, d) = fi;
+      prop_.prepare(Y, *centers[i], k, cache.props[i]);
+      prop_.apply_to(*tokens[i], cache.props[i], cache.f.middleCols(off, d), false);
+      detail::ensure_shape(cache.tokens[i], tokens[i]->rows(), d);
+      cache.tokens[i] = *tokens[i];
       off += d;
     }
-    // eq. 6: h = (M(f) + A(f)) ⊕ f
+    // eq. 6: g = M(f) + A(f)
     const Matrix& mx = max_.forward(cache.f, cache.max);
     const Matrix& av = mean_.forward(cache.f, cache.mean);
-    // Row by row: replicate() of the sum would evaluate it into a heap temporary per call.
-    for (Eigen::Index i = 0; i < np; ++i) h.row(i).head(sd) = mx + av;
-    h.rightCols(sd) = cache.f;
-    // F = θ_conv(h)
-    const Matrix* x = &lins_[0].forward_cached(cache.convs[0].lin);
+    detail::ensure_shape(cache.g, 1, sd);
+    cache.g = mx + av;
+    // θ_conv's first Linear on h = [g broadcast | f], factored: 1·(g·W_gᵀ + b) + Σᵢ 𝒫ᵢ(T̂ᵢ·W_fᵢᵀ)
+    const Lin& l0 = lins_[0];
+    const Matrix& W = l0.weight();  // D₁ × 2Σdᵢ
+    const Eigen::Index d1 = l0.out_features();
+    detail::ensure_shape(cache.c0, 1, d1);
+    Backend::gemm(cache.g, false, W.leftCols(sd), true, Scalar(1), Scalar(0), cache.c0);
+    if (l0.has_bias()) cache.c0 += l0.bias();
+    detail::ensure_shape(cache.y0, np, d1);
+    for (Eigen::Index q = 0; q < np; ++q) cache.y0.row(q) = cache.c0;
+    off = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      const Eigen::Index d = config_.scales[i].dim;
+      detail::ensure_shape(cache.u[i], tokens[i]->rows(), d1);
+      Backend::gemm(*tokens[i], false, W.middleCols(sd + off, d), true, Scalar(1), Scalar(0),
+                    cache.u[i]);
+      prop_.apply_to(cache.u[i], cache.props[i], cache.y0, true);
+      off += d;
+    }
+    // F = θ_conv(h): BatchNorm + ReLU, then the other (Linear, BatchNorm, ReLU) layers
+    const Matrix* x = &cache.y0;
     for (std::size_t j = 0; j < lins_.size(); ++j) {
       if (j > 0) x = &lins_[j].forward(*x, cache.convs[j].lin);
       x = &relu_.forward(bns_[j].forward(*x, cache.convs[j].bn), cache.convs[j].relu);
@@ -137,28 +169,43 @@ class Pfe {
     if (!cache.out || dF.rows() != cache.out->rows() || dF.cols() != cache.out->cols())
       detail::raise<invalid_argument>("Pfe::backward", "dF is ", dF.rows(), "x", dF.cols(),
                                       "; call forward with this cache first and pass N' × D");
+    // forward was: x_{j+1} = ReLU(BN(Linear(x_j))), the first Linear factored
     const Matrix* g = nullptr;
-    Matrix tmp = dF;
-    g = &tmp;
     for (std::size_t j = lins_.size(); j-- > 0;) {
-      // forward was: x_{j+1} = ReLU(BN(Linear(x_j)))
-      g = &lins_[j].backward(
-          bns_[j].backward(relu_.backward(*g, cache.convs[j].relu), cache.convs[j].bn),
-          cache.convs[j].lin);
+      const Matrix& dr =
+          g ? relu_.backward(*g, cache.convs[j].relu) : relu_.backward(dF, cache.convs[j].relu);
+      g = &bns_[j].backward(dr, cache.convs[j].bn);
+      if (j > 0) g = &lins_[j].backward(*g, cache.convs[j].lin);
     }
-    const Eigen::Index sd = config_.propagated_dim();
-    // forward was: h = [(M(f) + A(f)) repeated | f]
-    cache.dg = g->leftCols(sd).colwise().sum();
-    cache.df = g->rightCols(sd);
-    cache.df += max_.backward(cache.dg, cache.max);
+    const Matrix& dy0 = *g;  // N' × D₁
+    Lin& l0 = lins_[0];
+    const Matrix& W = l0.weight();
+    const Eigen::Index sd = config_.propagated_dim(), d1 = l0.out_features();
+    // forward was: y0 = 1·(g·W_gᵀ + b) + Σᵢ 𝒫ᵢ(T̂ᵢ·W_fᵢᵀ)
+    detail::ensure_shape(cache.ds, 1, d1);
+    cache.ds = dy0.colwise().sum();
+    if (l0.has_bias()) l0.bias_grad() += cache.ds;
+    Backend::gemm(cache.ds, true, cache.g, false, Scalar(1), Scalar(1),
+                  l0.weight_grad().leftCols(sd));
+    detail::ensure_shape(cache.dg, 1, sd);
+    Backend::gemm(cache.ds, false, W.leftCols(sd), false, Scalar(1), Scalar(0), cache.dg);
+    // forward was: g = M(f) + A(f)
+    detail::ensure_shape(cache.df, dy0.rows(), sd);
+    cache.df = max_.backward(cache.dg, cache.max);
     cache.df += mean_.backward(cache.dg, cache.mean);
-    // forward was: f = ⊕ᵢ 𝒫(T̂ᵢ)
+    // forward was: f = ⊕ᵢ 𝒫(T̂ᵢ) and uᵢ = T̂ᵢ·W_fᵢᵀ
     const std::size_t n = config_.scales.size();
     dtokens.resize(n);
     Eigen::Index off = 0;
     for (std::size_t i = 0; i < n; ++i) {
-      const Eigen::Index d = config_.scales[i].dim;
-      dtokens[i] = prop_.backward(cache.df.middleCols(off, d), cache.props[i]);
+      const Eigen::Index d = config_.scales[i].dim, m = cache.tokens[i].rows();
+      Matrix& du = cache.u[i];  // mᵢ × D₁
+      prop_.transpose_to(dy0, cache.props[i], du, false);
+      Backend::gemm(du, true, cache.tokens[i], false, Scalar(1), Scalar(1),
+                    l0.weight_grad().middleCols(sd + off, d));
+      detail::ensure_shape(dtokens[i], m, d);
+      Backend::gemm(du, false, W.middleCols(sd + off, d), false, Scalar(1), Scalar(0), dtokens[i]);
+      prop_.transpose_to(cache.df.middleCols(off, d), cache.props[i], dtokens[i], true);
       off += d;
     }
   }

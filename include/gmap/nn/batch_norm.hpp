@@ -42,6 +42,7 @@ class BatchNorm1d {
     Matrix xhat;            ///< N × C normalized input
     Matrix rstd;            ///< 1 × C, 1/√(var + eps) of the statistics used
     Matrix y, dx;           ///< N × C
+    Matrix mean, sum_dy, sum_dy_xhat, gain;  ///< 1 × C scratch
     bool training = false;  ///< the mode forward ran in
   };
 
@@ -109,28 +110,41 @@ class BatchNorm1d {
     detail::ensure_shape(cache.rstd, 1, c_);
     detail::ensure_shape(cache.y, n, c_);
     cache.training = batch_stats;
+    // Row by row (the rows are contiguous): column sums and normalisation vectorise over C.
+    auto& rstd = cache.rstd;
     if (batch_stats) {
       const Scalar m(momentum_);
+      Matrix& mean = cache.mean;
+      detail::ensure_shape(mean, 1, c_);
+      mean.setZero();
+      for (Eigen::Index i = 0; i < n; ++i) mean += x.row(i);
+      mean /= Scalar(n);
+      rstd.setZero();  // Σ (x − μ)², then 1/√(var + eps)
+      for (Eigen::Index i = 0; i < n; ++i) {
+        cache.xhat.row(i) = x.row(i) - mean;
+        rstd.array() += cache.xhat.row(i).array().square();
+      }
       for (Eigen::Index j = 0; j < c_; ++j) {
-        const Scalar mean = x.col(j).sum() / Scalar(n);
-        cache.xhat.col(j) = x.col(j).array() - mean;
-        const Scalar var = cache.xhat.col(j).squaredNorm() / Scalar(n);
-        cache.rstd(0, j) = Scalar(1) / sqrt(var + Scalar(eps_));
+        const Scalar var = rstd(0, j) / Scalar(n);
+        rstd(0, j) = Scalar(1) / sqrt(var + Scalar(eps_));
         if (!training_) continue;
-        running_mean_(0, j) = (Scalar(1) - m) * running_mean_(0, j) + m * mean;
+        running_mean_(0, j) = (Scalar(1) - m) * running_mean_(0, j) + m * mean(0, j);
         running_var_(0, j) =
             (Scalar(1) - m) * running_var_(0, j) + m * var * Scalar(n) / Scalar(n - 1);
       }
       if (training_) num_batches_(0, 0) += Scalar(1);
-      cache.xhat.array().rowwise() *= cache.rstd.row(0).array();
+      for (Eigen::Index i = 0; i < n; ++i) {
+        cache.xhat.row(i).array() *= rstd.row(0).array();
+        cache.y.row(i) = cache.xhat.row(i).cwiseProduct(weight_) + bias_;
+      }
     } else {
       for (Eigen::Index j = 0; j < c_; ++j)
-        cache.rstd(0, j) = Scalar(1) / sqrt(running_var_(0, j) + Scalar(eps_));
-      cache.xhat =
-          (x.rowwise() - running_mean_.row(0)).array().rowwise() * cache.rstd.row(0).array();
+        rstd(0, j) = Scalar(1) / sqrt(running_var_(0, j) + Scalar(eps_));
+      for (Eigen::Index i = 0; i < n; ++i) {
+        cache.xhat.row(i) = (x.row(i) - running_mean_).cwiseProduct(rstd);
+        cache.y.row(i) = cache.xhat.row(i).cwiseProduct(weight_) + bias_;
+      }
     }
-    cache.y =
-        (cache.xhat.array().rowwise() * weight_.row(0).array()).rowwise() + bias_.row(0).array();
     return cache.y;
   }
 
@@ -145,18 +159,33 @@ class BatchNorm1d {
                                       ", expected ", cache.xhat.rows(), "x", c_,
                                       "; call forward with this cache first");
     const Eigen::Index n = dy.rows();
-    // forward was: y = x̂·γ + β
-    dweight_ += dy.cwiseProduct(cache.xhat).colwise().sum();
-    dbias_ += dy.colwise().sum();
-    cache.dx = dy.array().rowwise() * (weight_.row(0).array() * cache.rstd.row(0).array());
+    // forward was: y = x̂·γ + β. Column sums Σ dy and Σ dy⊙x̂ row by row (contiguous rows).
+    Matrix& s1 = cache.sum_dy;
+    Matrix& s2 = cache.sum_dy_xhat;
+    detail::ensure_shape(s1, 1, c_);
+    detail::ensure_shape(s2, 1, c_);
+    s1.setZero();
+    s2.setZero();
+    for (Eigen::Index i = 0; i < n; ++i) {
+      s1 += dy.row(i);
+      s2 += dy.row(i).cwiseProduct(cache.xhat.row(i));
+    }
+    dweight_ += s2;
+    dbias_ += s1;
+    detail::ensure_shape(cache.dx, n, c_);
+    Matrix& g = cache.gain;  // γ·rstd
+    detail::ensure_shape(g, 1, c_);
+    g = weight_.cwiseProduct(cache.rstd);
     if (cache.training) {
-      // forward was: x̂ = (x − μ_B)·rstd, μ_B and σ²_B functions of every row
-      for (Eigen::Index j = 0; j < c_; ++j) {
-        const Scalar g = weight_(0, j) * cache.rstd(0, j);
-        const Scalar m1 = dy.col(j).sum() / Scalar(n);
-        const Scalar m2 = dy.col(j).dot(cache.xhat.col(j)) / Scalar(n);
-        cache.dx.col(j) = (cache.dx.col(j).array() - g * m1 - cache.xhat.col(j).array() * g * m2);
-      }
+      // forward was: x̂ = (x − μ_B)·rstd, μ_B and σ²_B functions of every row:
+      // dx = γ·rstd·(dy − mean_rows(dy) − x̂·mean_rows(dy⊙x̂))
+      s1 /= Scalar(n);
+      s2 /= Scalar(n);
+      for (Eigen::Index i = 0; i < n; ++i)
+        cache.dx.row(i) =
+            (dy.row(i) - s1 - cache.xhat.row(i).cwiseProduct(s2)).cwiseProduct(g);
+    } else {
+      for (Eigen::Index i = 0; i < n; ++i) cache.dx.row(i) = dy.row(i).cwiseProduct(g);
     }
     return cache.dx;
   }

@@ -138,6 +138,10 @@ class Linear {
   /// Accumulated gradients, same shapes as weight() and bias().
   const Matrix& weight_grad() const { return dweight_; }
   const Matrix& bias_grad() const { return dbias_; }
+  /// The same, writable: for an owner that computes this layer's product in another form
+  /// (model::Pfe's factored first conv) and ACCUMULATES the gradients itself.
+  Matrix& weight_grad() { return dweight_; }
+  Matrix& bias_grad() { return dbias_; }
   Eigen::Index in_features() const { return in_; }
   Eigen::Index out_features() const { return out_; }
   bool has_bias() const { return has_bias_; }

@@ -23,6 +23,10 @@ namespace gmap::nn {
 ///   z = conv(c→C)(ReLU(BN(conv(2b→c)(h))))       K × C
 ///   y = max_k z                                  1 × C
 /// with kernel-size-1 convolutions as Linear and BatchNorm statistics over all G·K rows.
+/// conv(2b→c) is computed in factored form, the same function up to rounding: with its weight
+/// split as W = [W_g | W_f], h·Wᵀ + b = (g·W_gᵀ + b) repeated K times + f·W_fᵀ, so the global
+/// half is multiplied once per group instead of once per point (a quarter of the FLOPs of
+/// Point-MAE's sizes) and h is never formed. The backward is the transpose of the same form.
 /// Parameters (Point-MAE names): `first_conv.0.*` (a × 3), `first_conv.1.*` (BN a),
 /// `first_conv.3.*` (b × a), `second_conv.0.*` (c × 2b), `second_conv.1.*` (BN c),
 /// `second_conv.3.*` (C × c). Point-MAE: a = 128, b = 256, c = 512, C = 384.
@@ -40,8 +44,11 @@ class MiniPointNet {
     typename BN::Cache bn1, bn2;
     typename ReLU<Scalar, Backend>::Cache relu1, relu2;
     typename MaxPool<Scalar, Backend>::Cache pool1, pool2;
-    Matrix cat, df, dg;
-    Eigen::Index groups = 0;
+    Matrix gw;   ///< G × c, g·W_gᵀ + b (the global half of conv(2b→c))
+    Matrix z;    ///< (G·K) × c, conv(2b→c)'s output
+    Matrix dgw;  ///< G × c, its gradient summed over each group
+    Matrix df, dg;
+    Eigen::Index groups = 0, k = 0;
   };
 
   /// @param out_channels C  @param a, b, c the hidden widths (Point-MAE: 128, 256, 512)
@@ -89,20 +96,29 @@ class MiniPointNet {
   /// @throws gmap::invalid_argument for a shape mismatch
   template <class Derived>
   const Matrix& forward(const Eigen::MatrixBase<Derived>& x, Cache& cache, Eigen::Index groups) {
-    // x: (G·K, 3) -> f: (G·K, b) -> g: (G, b) -> cat: (G·K, 2b) -> z: (G·K, C) -> y: (G, C)
+    // x: (G·K, 3) -> f: (G·K, b) -> g: (G, b) -> z: (G·K, c) -> (G·K, C) -> y: (G, C)
     const Eigen::Index k = detail::group_size("MiniPointNet::forward", x.rows(), groups);
-    cache.groups = groups;
+    cache.groups = 0;  // invalid until the end, should a layer throw
     const Matrix& h1 =
         relu_.forward(bn1_.forward(conv1_.forward(x, cache.conv1), cache.bn1), cache.relu1);
     const Matrix& f = conv2_.forward(h1, cache.conv2);
     const Matrix& g = pool_.forward(f, cache.pool1, groups);
-    detail::ensure_shape(cache.cat, x.rows(), 2 * b_);
-    for (Eigen::Index i = 0; i < groups; ++i)
-      cache.cat.block(i * k, 0, k, b_) = g.row(i).replicate(k, 1);
-    cache.cat.rightCols(b_) = f;
-    const Matrix& h2 =
-        relu_.forward(bn2_.forward(conv3_.forward(cache.cat, cache.conv3), cache.bn2), cache.relu2);
-    return pool_.forward(conv4_.forward(h2, cache.conv4), cache.pool2, groups);
+    // conv(2b→c) of [g repeated | f], factored: (g·W_gᵀ + b) repeated + f·W_fᵀ
+    const Matrix& W = conv3_.weight();  // c × 2b
+    const Eigen::Index c = conv3_.out_features();
+    detail::ensure_shape(cache.gw, groups, c);
+    detail::gemm_bias<Backend>(g, W.leftCols(b_), conv3_.bias(), cache.gw);
+    detail::ensure_shape(cache.z, x.rows(), c);
+    Backend::gemm(f, false, W.rightCols(b_), true, Scalar(1), Scalar(0), cache.z);
+    Backend::parallel_for(groups, [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned) {
+      for (std::ptrdiff_t i = b; i < e; ++i)
+        cache.z.middleRows(i * k, k).rowwise() += cache.gw.row(i);
+    });
+    const Matrix& h2 = relu_.forward(bn2_.forward(cache.z, cache.bn2), cache.relu2);
+    const Matrix& y = pool_.forward(conv4_.forward(h2, cache.conv4), cache.pool2, groups);
+    cache.groups = groups;
+    cache.k = k;
+    return y;
   }
 
   /// Backward; ACCUMULATES into every parameter gradient.
@@ -112,17 +128,26 @@ class MiniPointNet {
     if (cache.groups == 0)
       detail::raise<invalid_argument>("MiniPointNet::backward",
                                       "call forward with this cache first");
-    const Eigen::Index groups = cache.groups, k = cache.cat.rows() / groups;
+    const Eigen::Index groups = cache.groups, k = cache.k;
     const Matrix& dz = pool_.backward(dy, cache.pool2);
     const Matrix& dh2 = relu_.backward(conv4_.backward(dz, cache.conv4), cache.relu2);
-    const Matrix& dcat = conv3_.backward(bn2_.backward(dh2, cache.bn2), cache.conv3);
-    // forward was: cat = [g repeated | f], g = max_k f
-    cache.df = dcat.rightCols(b_);
-    Matrix& dg = cache.dg;  // G × b
-    detail::ensure_shape(dg, groups, b_);
+    const Matrix& dz1 = bn2_.backward(dh2, cache.bn2);  // (G·K) × c
+    // forward was: z = (g·W_gᵀ + b) repeated + f·W_fᵀ, g = max_k f
+    const Matrix& W = conv3_.weight();
+    const Matrix& f = cache.conv2.y;
+    const Matrix& g = cache.pool1.y;
+    detail::ensure_shape(cache.dgw, groups, dz1.cols());
     for (Eigen::Index i = 0; i < groups; ++i)
-      dg.row(i) = dcat.block(i * k, 0, k, b_).colwise().sum();
-    cache.df += pool_.backward(dg, cache.pool1);
+      cache.dgw.row(i) = dz1.middleRows(i * k, k).colwise().sum();
+    if (conv3_.has_bias()) conv3_.bias_grad() += cache.dgw.colwise().sum();
+    Backend::gemm(cache.dgw, true, g, false, Scalar(1), Scalar(1),
+                  conv3_.weight_grad().leftCols(b_));
+    Backend::gemm(dz1, true, f, false, Scalar(1), Scalar(1), conv3_.weight_grad().rightCols(b_));
+    detail::ensure_shape(cache.df, dz1.rows(), b_);
+    Backend::gemm(dz1, false, W.rightCols(b_), false, Scalar(1), Scalar(0), cache.df);
+    detail::ensure_shape(cache.dg, groups, b_);
+    Backend::gemm(cache.dgw, false, W.leftCols(b_), false, Scalar(1), Scalar(0), cache.dg);
+    cache.df += pool_.backward(cache.dg, cache.pool1);
     const Matrix& dh1 = conv2_.backward(cache.df, cache.conv2);
     return conv1_.backward(bn1_.backward(relu_.backward(dh1, cache.relu1), cache.bn1), cache.conv1);
   }

@@ -125,23 +125,42 @@ class FeaturePropagation {
   template <class DF>
   const Matrix& apply(const Eigen::MatrixBase<DF>& Fs, Cache& cache) const {
     // Fs: (#S, C) -> y: (#Q, C)
-    if (cache.sources < 1 || Fs.rows() != cache.sources)
-      detail::raise<invalid_argument>("FeaturePropagation::apply", "Fs has ", Fs.rows(),
-                                      " rows but ", cache.sources,
-                                      " sources were prepared; call prepare(Q, S, K, cache) with "
-                                      "this cache first and pass one feature row per source");
+    check_sources("FeaturePropagation::apply", Fs.rows(), cache);
+    detail::ensure_shape(cache.y, cache.indices.rows(), Fs.cols());
+    apply_to(Fs, cache, cache.y, false);
+    return cache.y;
+  }
+
+  /// apply() into a caller's #Q × C block (e.g. some columns of a wider matrix), overwriting
+  /// it or, with accumulate, adding to it; cache.y is untouched. The interpolation is linear,
+  /// so an owner may interpolate Fs·Wᵀ instead of multiplying the interpolated Fs by W (Pfe).
+  /// @param[in]     Fs         #S by C source features
+  /// @param[in]     cache      from prepare with the same S
+  /// @param[in,out] y          #Q × C destination
+  /// @param[in]     accumulate add to y instead of overwriting it
+  /// @throws gmap::invalid_argument before prepare, when Fs.rows() ≠ #S or y is mis-shaped
+  template <class DF, class DY>
+  void apply_to(const Eigen::MatrixBase<DF>& Fs, const Cache& cache, DY&& y,
+                bool accumulate) const {
+    // Fs: (#S, C) -> y: (#Q, C)
+    constexpr const char* fn = "FeaturePropagation::apply_to";
+    check_sources(fn, Fs.rows(), cache);
     const Eigen::Index nq = cache.indices.rows(), K = cache.indices.cols();
-    detail::ensure_shape(cache.y, nq, Fs.cols());
+    if (y.rows() != nq || y.cols() != Fs.cols())
+      detail::raise<invalid_argument>(fn, "y is ", y.rows(), "x", y.cols(), ", expected ", nq, "x",
+                                      Fs.cols(), "; pass one row per prepared query");
     Backend::parallel_for(nq, [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned) {
       for (std::ptrdiff_t q = b; q < e; ++q) {
-        cache.y.row(q) = cache.weights(q, 0) * Fs.row(cache.indices(q, 0)).template cast<Scalar>();
+        auto yq = y.row(q);
+        if (accumulate)
+          yq += cache.weights(q, 0) * Fs.row(cache.indices(q, 0)).template cast<Scalar>();
+        else
+          yq = cache.weights(q, 0) * Fs.row(cache.indices(q, 0)).template cast<Scalar>();
         for (Eigen::Index k = 1; k < K; ++k)
           if (cache.weights(q, k) != Scalar(0))
-            cache.y.row(q) +=
-                cache.weights(q, k) * Fs.row(cache.indices(q, k)).template cast<Scalar>();
+            yq += cache.weights(q, k) * Fs.row(cache.indices(q, k)).template cast<Scalar>();
       }
     });
-    return cache.y;
   }
 
   /// prepare(Q, S, K) then apply(Fs): eq. 5's 𝒫, identical to gmap::feature_propagation.
@@ -177,20 +196,43 @@ class FeaturePropagation {
           "FeaturePropagation::backward", "dy is ", dy.rows(), "x", dy.cols(), ", expected ",
           cache.y.rows(), "x", cache.y.cols(),
           "; call forward (or prepare and apply) with this cache first");
-    const Eigen::Index K = cache.indices.cols();
     detail::ensure_shape(cache.dx, cache.sources, dy.cols());
+    transpose_to(dy, cache, cache.dx, false);
+    return cache.dx;
+  }
+
+  /// The transpose of apply_to, dx(s) (+)= Σ_{(q,k): s_qk = s} w_qk dy(q), into a caller's
+  /// #S × C block, for any width C (backward() is this with the last output's width).
+  /// @param[in]     dy         #Q × C
+  /// @param[in]     cache      from prepare
+  /// @param[in,out] dx         #S × C destination
+  /// @param[in]     accumulate add to dx instead of overwriting it
+  /// @throws gmap::invalid_argument before prepare or for mis-shaped dy or dx
+  template <class DD, class DX>
+  void transpose_to(const Eigen::MatrixBase<DD>& dy, const Cache& cache, DX&& dx,
+                    bool accumulate) const {
+    // dy: (#Q, C) -> dx: (#S, C)
+    constexpr const char* fn = "FeaturePropagation::transpose_to";
+    if (cache.sources < 1 || dy.rows() != cache.indices.rows() || dx.rows() != cache.sources ||
+        dx.cols() != dy.cols())
+      detail::raise<invalid_argument>(fn, "dy is ", dy.rows(), "x", dy.cols(), " and dx ",
+                                      dx.rows(), "x", dx.cols(), " for ", cache.indices.rows(),
+                                      " queries and ", cache.sources,
+                                      " sources; call prepare with this cache first and pass "
+                                      "#Q × C and #S × C");
+    const Eigen::Index K = cache.indices.cols();
     Backend::parallel_for(cache.sources, [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned) {
       for (std::ptrdiff_t s = b; s < e; ++s) {
-        cache.dx.row(s).setZero();
+        auto ds = dx.row(s);
+        if (!accumulate) ds.setZero();
         for (Eigen::Index j = cache.source_start[std::size_t(s)];
              j < cache.source_start[std::size_t(s) + 1]; ++j) {
           const Eigen::Index flat = cache.source_entries[std::size_t(j)];
           // forward was: y(q) += w_qk · Fs(s_qk)
-          cache.dx.row(s) += cache.weights.data()[flat] * dy.row(flat / K).template cast<Scalar>();
+          ds += cache.weights.data()[flat] * dy.row(flat / K).template cast<Scalar>();
         }
       }
     });
-    return cache.dx;
   }
   void zero_grad() {}
   /// None.
@@ -199,6 +241,12 @@ class FeaturePropagation {
   Scalar epsilon() const { return eps_; }
 
  private:
+  static void check_sources(const char* fn, Eigen::Index rows, const Cache& cache) {
+    if (cache.sources < 1 || rows != cache.sources)
+      detail::raise<invalid_argument>(fn, "Fs has ", rows, " rows but ", cache.sources,
+                                      " sources were prepared; call prepare(Q, S, K, cache) with "
+                                      "this cache first and pass one feature row per source");
+  }
   Scalar eps_;
 };
 
