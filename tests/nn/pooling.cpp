@@ -1,6 +1,8 @@
 // MaxPool, MeanPool, Concat and Gather (grouping and merging layers).
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include "gmap/nn/concat.hpp"
 #include "gmap/nn/gather.hpp"
 #include "gmap/nn/max_pool.hpp"
@@ -49,6 +51,36 @@ TEST(MaxPool, GroupsForwardArgmaxAndGradientCheck) {
   EXPECT_THROW(pool.forward(x, c, 5), gmap::invalid_argument);
   EXPECT_THROW(pool.forward(x, c, 0), gmap::invalid_argument);
   EXPECT_THROW(pool.backward(Md::Zero(2, 2), c), gmap::invalid_argument);
+}
+
+// Plain row-major storage (a matrix, a block of a wider one) takes a vectorised path; an
+// expression takes the generic loop. Both give the same maxima and argmax rows, ties included.
+TEST(MaxPool, StoragePathEqualsGenericPathWithTies) {
+  using Mf = gmap::RowMatrix<float>;
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> level(0, 3);  // few distinct values: many ties
+  Mf wide(64, 45);
+  for (Eigen::Index i = 0; i < wide.rows(); ++i)
+    for (Eigen::Index j = 0; j < wide.cols(); ++j) wide(i, j) = float(level(rng)) - 1.5f;
+  nn::MaxPool<float> pool;
+  nn::MaxPool<float>::Cache fast, block, generic;
+  for (Eigen::Index groups : {1, 4, 16, 64}) {
+    const Mf x = wide.leftCols(37);
+    pool.forward(x, fast, groups);
+    pool.forward(wide.leftCols(37), block, groups);
+    pool.forward(x * 1.0f, generic, groups);  // an expression: no direct access
+    EXPECT_EQ(fast.y, generic.y) << groups;
+    EXPECT_EQ(fast.argmax, generic.argmax) << groups;
+    EXPECT_EQ(block.y, generic.y) << groups;
+    EXPECT_EQ(block.argmax, generic.argmax) << groups;
+    const Eigen::Index k = x.rows() / groups;
+    for (Eigen::Index g = 0; g < groups; ++g)
+      for (Eigen::Index j = 0; j < x.cols(); ++j) {  // the first row holding the maximum
+        Eigen::Index first = g * k;
+        while (x(first, j) != fast.y(g, j)) ++first;
+        EXPECT_EQ(fast.argmax(g, j), first);
+      }
+  }
 }
 
 TEST(MeanPool, GroupsForwardAndGradientCheck) {

@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "gmap/backend/cpu.hpp"
@@ -36,6 +37,7 @@ class MaxPool {
     IndexMatrix argmax;  ///< G × C
     Eigen::Index rows = 0;
     Matrix y, dx;
+    Matrix row_of_max;  ///< G × C scratch: the argmax row within its group, as a Scalar
   };
   /// No tensors to load.
   void load(const io::TensorMap&, const std::string& = "") {}
@@ -52,6 +54,34 @@ class MaxPool {
     detail::ensure_shape(cache.argmax, groups, c);
     detail::ensure_shape(cache.y, groups, c);
     cache.rows = x.rows();
+    using D = std::remove_cvref_t<Derived>;
+    if constexpr (std::is_floating_point_v<Scalar> && std::is_same_v<typename D::Scalar, Scalar> &&
+                  bool(D::Flags & Eigen::DirectAccessBit) && bool(D::Flags & Eigen::RowMajorBit)) {
+      // Rows in memory: a branch-free inner loop over the channels that the compiler vectorises,
+      // the winning row kept as a Scalar (exact: K < 2^24) and converted once per group.
+      detail::ensure_shape(cache.row_of_max, groups, c);
+      const Scalar* xd = x.derived().data();
+      const Eigen::Index ld = x.derived().outerStride();
+      Backend::parallel_for(groups, [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned) {
+        for (std::ptrdiff_t g = b; g < e; ++g) {
+          Scalar* __restrict y = cache.y.row(g).data();
+          Scalar* __restrict a = cache.row_of_max.row(g).data();
+          const Scalar* x0 = xd + g * k * ld;
+          for (Eigen::Index j = 0; j < c; ++j) y[j] = x0[j], a[j] = Scalar(0);
+          for (Eigen::Index r = 1; r < k; ++r) {
+            const Scalar* __restrict xr = x0 + r * ld;
+            const Scalar rr = Scalar(r);
+            for (Eigen::Index j = 0; j < c; ++j) {
+              const bool gt = xr[j] > y[j];  // strict: ties keep the first row, as torch.max
+              y[j] = gt ? xr[j] : y[j];
+              a[j] = gt ? rr : a[j];
+            }
+          }
+          for (Eigen::Index j = 0; j < c; ++j) cache.argmax(g, j) = g * k + Eigen::Index(a[j]);
+        }
+      });
+      return cache.y;
+    }
     Backend::parallel_for(groups, [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned) {
       for (std::ptrdiff_t g = b; g < e; ++g) {
         cache.y.row(g) = x.row(g * k);

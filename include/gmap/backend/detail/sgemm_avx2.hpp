@@ -163,6 +163,26 @@ inline void add_row_sums(index m, index k, const float* a, index rs, index cs, f
   }
 }
 
+/// Transposes the 8 × 8 block r[0..7] (8 floats each) in registers.
+inline void transpose8(__m256 r[8]) {
+  const __m256 t0 = _mm256_unpacklo_ps(r[0], r[1]), t1 = _mm256_unpackhi_ps(r[0], r[1]);
+  const __m256 t2 = _mm256_unpacklo_ps(r[2], r[3]), t3 = _mm256_unpackhi_ps(r[2], r[3]);
+  const __m256 t4 = _mm256_unpacklo_ps(r[4], r[5]), t5 = _mm256_unpackhi_ps(r[4], r[5]);
+  const __m256 t6 = _mm256_unpacklo_ps(r[6], r[7]), t7 = _mm256_unpackhi_ps(r[6], r[7]);
+  const __m256 u0 = _mm256_shuffle_ps(t0, t2, 0x44), u1 = _mm256_shuffle_ps(t0, t2, 0xEE);
+  const __m256 u2 = _mm256_shuffle_ps(t1, t3, 0x44), u3 = _mm256_shuffle_ps(t1, t3, 0xEE);
+  const __m256 u4 = _mm256_shuffle_ps(t4, t6, 0x44), u5 = _mm256_shuffle_ps(t4, t6, 0xEE);
+  const __m256 u6 = _mm256_shuffle_ps(t5, t7, 0x44), u7 = _mm256_shuffle_ps(t5, t7, 0xEE);
+  r[0] = _mm256_permute2f128_ps(u0, u4, 0x20);
+  r[1] = _mm256_permute2f128_ps(u1, u5, 0x20);
+  r[2] = _mm256_permute2f128_ps(u2, u6, 0x20);
+  r[3] = _mm256_permute2f128_ps(u3, u7, 0x20);
+  r[4] = _mm256_permute2f128_ps(u0, u4, 0x31);
+  r[5] = _mm256_permute2f128_ps(u1, u5, 0x31);
+  r[6] = _mm256_permute2f128_ps(u2, u6, 0x31);
+  r[7] = _mm256_permute2f128_ps(u3, u7, 0x31);
+}
+
 /// Packs op(A)[0:mc, 0:kc] (element (i, p) at a[i·rs + p·cs]) into kMR-row panels: panel q
 /// holds rows q·kMR.. as kc consecutive groups of kMR floats (zero rows past mc). With `sums`
 /// (mc floats) it also adds each row's sum over p to sums[i] (Epilogue::a_sums).
@@ -175,6 +195,22 @@ inline void pack_a(index mc, index kc, const float* a, index rs, index cs, float
     if (mr < kMR)
       for (index p = 0; p < kc; ++p)
         for (index i = mr; i < kMR; ++i) pa[p * kMR + i] = 0.0f;
+    if (cs == 1 && mr == kMR) {  // rows contiguous along p: 8 × 8 transposes, 6 rows used
+      index p = 0;
+      for (; p + 8 <= kc; p += 8) {
+        __m256 r[8];
+        for (int i = 0; i < kMR; ++i) r[i] = _mm256_loadu_ps(ai + i * rs + p);
+        r[6] = r[7] = _mm256_setzero_ps();
+        transpose8(r);
+        // Column q of the block is r[q][0..5]: kMR floats at pa[(p + q)·kMR]. The 8-wide store
+        // writes 2 floats past them, which the next store (or the next p block) overwrites; the
+        // buffer has kMR·8 floats of slack for the last one.
+        for (int q = 0; q < 8; ++q) _mm256_storeu_ps(pa + (p + q) * kMR, r[q]);
+      }
+      for (; p < kc; ++p)
+        for (index i = 0; i < kMR; ++i) pa[p * kMR + i] = ai[i * rs + p];
+      continue;
+    }
     if (cs == 1) {  // rows contiguous along p: read each row once, write with stride kMR
       for (index i = 0; i < mr; ++i) {
         const float* row = ai + i * rs;
@@ -203,6 +239,19 @@ inline void pack_b(index kc, index nc, const float* b, index rs, index cs, float
     if (nr < kNR)
       for (index p = 0; p < kc; ++p)
         for (index j = nr; j < kNR; ++j) pb[p * kNR + j] = 0.0f;
+    if (rs == 1 && nr == kNR) {  // x·Wᵀ with W row-major: 8 × 8 register transposes
+      index p = 0;
+      for (; p + 8 <= kc; p += 8)
+        for (int h = 0; h < 2; ++h) {
+          __m256 r[8];
+          for (int q = 0; q < 8; ++q) r[q] = _mm256_loadu_ps(bj + (h * 8 + q) * cs + p);
+          transpose8(r);
+          for (int q = 0; q < 8; ++q) _mm256_store_ps(pb + (p + q) * kNR + h * 8, r[q]);
+        }
+      for (; p < kc; ++p)
+        for (index j = 0; j < kNR; ++j) pb[p * kNR + j] = bj[j * cs + p];
+      continue;
+    }
     if (rs == 1) {  // columns contiguous along p (Bᵀ stored row-major, x·Wᵀ): read each once
       for (index j = 0; j < nr; ++j) {
         const float* col = bj + j * cs;
@@ -317,7 +366,7 @@ inline void macro_block(index m, index n, index kc, float alpha, const float* a,
                         index acs, const float* pb, float beta, float* c, index ldc,
                         const Epilogue& ep) {
   const auto panel = [&](index jr) { return pb + (jr / kNR) * kc * kNR; };
-  float* pa = thread_buffer(0).ensure(std::size_t(kMC) * kKC);
+  float* pa = thread_buffer(0).ensure(std::size_t(kMC) * kKC + 8);  // + pack_a's slack
   if ((acs == 1 || ars == 1) && n <= 4 * kNR) {
     if (ep.a_sums) add_row_sums(m, kc, a, ars, acs, ep.a_sums);
     for (index ir = 0; ir < m; ir += kMR) {
