@@ -12,6 +12,26 @@ option(GMAP_BUILD_EXAMPLES "Build gmap's examples" ${PROJECT_IS_TOP_LEVEL})
 option(GMAP_BUILD_APPS "Build gmap's command-line tools" ${PROJECT_IS_TOP_LEVEL})
 option(GMAP_WITH_TORCH "Build the libtorch parity tests (needs libtorch-dev)" ON)
 option(GMAP_INSTALL "Install gmap" ${PROJECT_IS_TOP_LEVEL})
+# Under CI (CI=true when first configured) every optional dependency that scripts/install_deps.sh
+# installs is required: a missing one fails the configure instead of silently dropping tests.
+if("$ENV{CI}" STREQUAL "true")
+  set(_gmap_in_ci ON)
+else()
+  set(_gmap_in_ci OFF)
+endif()
+option(GMAP_REQUIRE_OPTIONAL "Fail the configure when an optional dependency is missing"
+       ${_gmap_in_ci})
+# Reports an optional part left out because `what` is missing: a status line, or a fatal error
+# with GMAP_REQUIRE_OPTIONAL.
+function(gmap_optional_missing what)
+  string(JOIN "" what ${what} ${ARGN})
+  if(GMAP_REQUIRE_OPTIONAL)
+    message(FATAL_ERROR "gmap: ${what}. GMAP_REQUIRE_OPTIONAL is ON (as under CI=true): install "
+                        "the dependencies with scripts/install_deps.sh")
+  else()
+    message(STATUS "gmap: ${what}")
+  endif()
+endfunction()
 
 if(PROJECT_IS_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -43,6 +63,8 @@ if(fcl_FOUND)
     target_link_libraries(gmap_collision INTERFACE ccd)
   endif()
   list(APPEND _gmap_targets gmap_collision)
+else()
+  gmap_optional_missing("FCL not found; gmap::collision, the planner checks and their tests are skipped")
 endif()
 
 find_package(nanoflann QUIET)
@@ -53,6 +75,8 @@ if(nanoflann_FOUND)
   target_link_libraries(gmap_nanoflann INTERFACE gmap nanoflann::nanoflann)
   target_compile_definitions(gmap_nanoflann INTERFACE GMAP_HAS_NANOFLANN=1)
   list(APPEND _gmap_targets gmap_nanoflann)
+else()
+  gmap_optional_missing("nanoflann not found; gmap::nanoflann and its oracle tests are skipped")
 endif()
 
 # Area CMake fragments cmake/gmap_<area>_targets.cmake add their own optional INTERFACE targets

@@ -1,6 +1,6 @@
 find_package(benchmark QUIET)
 if(NOT benchmark_FOUND)
-  message(STATUS "gmap: Google Benchmark not found; benchmarks skipped")
+  gmap_optional_missing("Google Benchmark not found; benchmarks skipped")
   return()
 endif()
 

@@ -1,34 +1,49 @@
 find_package(GTest REQUIRED)
 
 # gmap_add_test(<name> <source> [LIBS <targets...>] [ARGS <args...>])
-# One executable per header (STYLE R10); the test links gtest_main and runs from the source tree
+# One executable per header (STYLE R10); the test links gmap_test_main and runs from the source tree
 # root so it can find ../shared/data and data/.
+# gtest_main.cpp instead of GTest::gtest_main: all-skipped binaries exit 77 (ctest: Skipped), and
+# under CI=true a skip fails (see the file).
+add_library(gmap_test_main STATIC gtest_main.cpp)
+target_link_libraries(gmap_test_main PUBLIC GTest::gtest)
+
 function(gmap_add_test name source)
   cmake_parse_arguments(T "" "" "LIBS;ARGS;LABELS" ${ARGN})
   add_executable(${name} ${source})
-  target_link_libraries(${name} PRIVATE gmap::gmap GTest::gtest GTest::gtest_main ${T_LIBS})
+  target_link_libraries(${name} PRIVATE gmap::gmap GTest::gtest gmap_test_main ${T_LIBS})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_compile_options(${name} PRIVATE -Wall -Wextra)
   # GMAP_ASSERT_THROWS turns GMAP_ASSERT into a throw so precondition checks are testable.
   target_compile_definitions(${name} PRIVATE GMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     GMAP_ASSERT_THROWS=1)
   add_test(NAME ${name} COMMAND ${name} ${T_ARGS} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(${name} PROPERTIES SKIP_RETURN_CODE 77)
   if(T_LABELS)
     set_tests_properties(${name} PROPERTIES LABELS "${T_LABELS}")
   endif()
 endfunction()
 
 # Each area owns its folder; a folder without a CMakeLists.txt is skipped.
-foreach(area core backend testing geometry io nn model loss metrics kinematics collision scene pipeline apps examples fuzz)
+# GMAP_TEST_AREAS picks a subset (scripts/test_sanitizers.sh builds the cheaper areas under
+# ASan + UBSan, and the concurrency tests under TSan).
+set(GMAP_TEST_AREAS core backend testing geometry io nn model loss metrics kinematics collision
+    scene pipeline concurrency apps examples fuzz package style CACHE STRING "Test areas to build")
+foreach(area IN LISTS GMAP_TEST_AREAS)
+  if(area STREQUAL "package" OR area STREQUAL "style")
+    continue()  # added below
+  endif()
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()
 endforeach()
-add_subdirectory(package)
+if("package" IN_LIST GMAP_TEST_AREAS)
+  add_subdirectory(package)
+endif()
 
 # Style: every C++ file is clang-formatted (.clang-format at the root; STYLE R2).
 find_program(GMAP_CLANG_FORMAT NAMES clang-format clang-format-14)
-if(GMAP_CLANG_FORMAT AND EXISTS ${PROJECT_SOURCE_DIR}/.git)
+if(GMAP_CLANG_FORMAT AND EXISTS ${PROJECT_SOURCE_DIR}/.git AND "style" IN_LIST GMAP_TEST_AREAS)
   add_test(NAME style_clang_format
     COMMAND sh -c "git ls-files '*.hpp' '*.cpp' | xargs '${GMAP_CLANG_FORMAT}' --dry-run -Werror"
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})

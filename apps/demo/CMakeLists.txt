@@ -2,7 +2,7 @@
 # patches (eq. 1–2), command → part, contact selection with FCL, the eq. 18–19 plan.
 # Needs gmap::embree (the camera) and gmap::collision (FCL).
 if(NOT TARGET gmap::embree OR NOT TARGET gmap::collision)
-  message(STATUS "gmap: gmap-demo skipped (needs gmap::embree and gmap::collision)")
+  gmap_optional_missing("gmap-demo skipped (needs gmap::embree and gmap::collision)")
   return()
 endif()
 add_executable(gmap-demo main.cpp)

@@ -3,7 +3,7 @@
 find_package(CLI11 QUIET CONFIG)
 # FCL (gmap::collision) keeps the drawn joint states free of intersecting parts.
 if(NOT TARGET gmap::embree OR NOT CLI11_FOUND OR NOT TARGET gmap::collision)
-  message(STATUS "gmap: gmap-data skipped (needs gmap::embree, CLI11 and gmap::collision)")
+  gmap_optional_missing("gmap-data skipped (needs gmap::embree, CLI11 and gmap::collision)")
   return()
 endif()
 add_executable(gmap-data main.cpp)

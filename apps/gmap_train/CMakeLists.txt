@@ -1,7 +1,7 @@
 # gmap-train: training and evaluation of GMAP's networks (CLI11).
 find_package(CLI11 QUIET CONFIG)
 if(NOT CLI11_FOUND OR NOT TARGET gmap::collision)
-  message(STATUS "gmap: gmap-train skipped (needs CLI11 and gmap::collision for Afford-Net's labels)")
+  gmap_optional_missing("gmap-train skipped (needs CLI11 and gmap::collision for Afford-Net's labels)")
   return()
 endif()
 add_executable(gmap-train main.cpp)

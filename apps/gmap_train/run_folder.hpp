@@ -166,9 +166,22 @@ class RunFolder {
       }
     }
     {
-      std::ofstream out(log_path_, std::ios::trunc);
-      out << header << "\n";
-      for (auto& r : rows) out << r << "\n";
+      // Rewritten through a temporary and a rename: a run killed here keeps the old log.
+      const fs::path tmp = log_path_.string() + ".tmp";
+      {
+        std::ofstream out(tmp, std::ios::trunc);
+        out << header << "\n";
+        for (auto& r : rows) out << r << "\n";
+        out.close();
+        if (!out)
+          gmap::detail::raise<gmap::runtime_error>(fn_.c_str(), "cannot write ", tmp.string(),
+                                                   "; pass a writable --out");
+      }
+      fs::rename(tmp, log_path_, ec);
+      if (ec)
+        gmap::detail::raise<gmap::runtime_error>(fn_.c_str(), "cannot rename ", tmp.string(),
+                                                 " onto ", log_path_.string(), " (", ec.message(),
+                                                 ")");
     }
     log_.open(log_path_, std::ios::app);
     if (!log_)

@@ -9,9 +9,11 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <random>
 #include <set>
 #include <string>
 
+#include "apps/kill.hpp"
 #include "gmap/io/dataset.hpp"
 
 namespace fs = std::filesystem;
@@ -133,6 +135,39 @@ TEST(GmapData, GenerateAllCategoriesDeterministicAndResumable) {
   EXPECT_EQ(check_layout(C, 512, false), 6u);
   EXPECT_NE(slurp(C / "microwave_0000_00" / "point_cloud.npy"),
             slurp(A / "microwave_0000_00" / "point_cloud.npy"));
+}
+
+// Crash safety: gmap-data killed with SIGKILL at seeded random moments leaves only complete
+// samples (anything half-written is a .tmp folder, which a resumed run replaces), and the run
+// resumed after the kills writes the bytes of an uninterrupted one.
+TEST(GmapData, SigkillAtRandomMomentsThenResumeGivesTheSameBytes) {
+  const fs::path A = kRoot / "kill_A", K = kRoot / "kill_K";
+  fs::remove_all(A);
+  fs::remove_all(K);
+  const std::string base =
+      "generate --categories all --instances 2 --states 2 --seed 9 --threads 2" + kTiny;
+  const long long full =
+      gmap::test::time_ms([&] { ASSERT_EQ(run(base + " --out " + A.string()), 0); });
+  std::mt19937 rng(19);
+  std::uniform_real_distribution<double> fraction(0.05, 0.95);
+  int interrupted = 0;
+  for (int k = 0; k < 5; ++k) {
+    const auto delay = std::chrono::milliseconds(std::max(5LL, (long long)(fraction(rng) * full)));
+    interrupted += gmap::test::run_and_kill(
+        "\"" + std::string(GMAP_DATA_EXE) + "\" " + base + " --out " + K.string() + " 2>/dev/null",
+        delay);
+    if (!fs::exists(K)) continue;
+    for (const auto& name : sample_dirs(K)) {
+      if (name.find(".tmp") != std::string::npos) continue;  // a resumed run replaces it
+      SCOPED_TRACE("after kill " + std::to_string(k) + ": " + name);
+      EXPECT_TRUE(gmap::io::sample_exists(K, name));
+      EXPECT_NO_THROW(gmap::io::read_sample(K / name));  // complete, never half-written
+    }
+  }
+  EXPECT_GE(interrupted, 3) << "the kills came too late to interrupt (run took " << full << " ms)";
+  ASSERT_EQ(run(base + " --out " + K.string()), 0);
+  for (const auto& name : sample_dirs(K)) EXPECT_EQ(name.find(".tmp"), std::string::npos) << name;
+  expect_same_bytes(A, K);
 }
 
 TEST(GmapData, RenderEverySharedPartNetMobilityObject) {

@@ -16,10 +16,12 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include "apps/kill.hpp"
 #include "gmap/io/safetensors.hpp"
 #include "gmap/model/gmap.hpp"
 #include "gmap/nn/optim/adamw.hpp"
@@ -178,10 +180,45 @@ TEST_F(GmapTrain, ResumedRunMatchesAnUninterruptedOne) {
   for (std::size_t i = 0; i < la.size(); ++i)
     for (std::size_t k = 0; k + 1 < la[i].size(); ++k)
       EXPECT_EQ(la[i][k], lb[i][k]) << "step " << i + 1 << " column " << k;
-  // One thread instead of two: the same bytes (measured: no result depends on the thread count
-  // at this size, so the test needs no GMAP_NUM_THREADS=1).
+  // One thread instead of two: the same bytes. (On AVX-512 hosts GELU's rows split per thread
+  // once sent different elements through Eigen's packet and scalar erf, which this caught.)
   ASSERT_EQ(train(seg_args(C, 8), log, "GMAP_NUM_THREADS=1"), 0) << slurp(log);
   EXPECT_EQ(slurp(A / "model.safetensors"), slurp(C / "model.safetensors"));
+}
+
+// Crash safety: gmap-train killed with SIGKILL at seeded random moments leaves a checkpoint that
+// is either absent or complete (written then renamed) and a log whose rows a resume keeps; the
+// run resumed after the kills ends with the bytes and log values of an uninterrupted one.
+TEST_F(GmapTrain, SigkillAtRandomMomentsThenResumeGivesTheSameBytes) {
+  const fs::path A = kRoot / "kill_A", K = kRoot / "kill_K", log = kRoot / "kill.log";
+  const std::string args_a = seg_args(A, 12), args_k = seg_args(K, 12);
+  long long full = 0;
+  full = gmap::test::time_ms([&] { ASSERT_EQ(train(args_a, log), 0) << slurp(log); });
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<double> fraction(0.05, 0.95);
+  int interrupted = 0;
+  for (int k = 0; k < 5; ++k) {
+    const auto delay = std::chrono::milliseconds(std::max(5LL, (long long)(fraction(rng) * full)));
+    interrupted +=
+        gmap::test::run_and_kill("env GMAP_NUM_THREADS=2 \"" + std::string(GMAP_TRAIN_EXE) + "\" " +
+                                     args_k + " --resume >/dev/null 2>&1",
+                                 delay);
+    SCOPED_TRACE("after kill " + std::to_string(k));
+    if (fs::exists(K / "checkpoint.safetensors")) {
+      gmap::io::Metadata meta;
+      EXPECT_NO_THROW(gmap::io::read_safetensors(K / "checkpoint.safetensors", &meta));
+    }
+  }
+  EXPECT_GE(interrupted, 3) << "the kills came too late to interrupt (run took " << full << " ms)";
+  ASSERT_EQ(train(args_k + " --resume", log), 0) << slurp(log);
+  EXPECT_EQ(slurp(A / "model.safetensors"), slurp(K / "model.safetensors"));
+  EXPECT_EQ(slurp(A / "checkpoint.safetensors"), slurp(K / "checkpoint.safetensors"));
+  const auto la = read_log(A / "log.csv"), lk = read_log(K / "log.csv");
+  ASSERT_EQ(la.size(), 12u);
+  ASSERT_EQ(lk.size(), 12u);
+  for (std::size_t i = 0; i < la.size(); ++i)
+    for (std::size_t c = 0; c + 1 < la[i].size(); ++c)  // all but samples_per_s
+      EXPECT_EQ(la[i][c], lk[i][c]) << "step " << i + 1 << " column " << c;
 }
 
 TEST_F(GmapTrain, ExportLoadsWithTheRunsWeights) {

@@ -28,7 +28,7 @@ std::vector<float> map16(const std::vector<float>& xs, F f) {
 }  // namespace
 
 TEST(AttentionAvx512, ExpRelativeErrorWithinFourUlp) {
-  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  if (!cpu_has_avx512()) GTEST_SKIP() << "hardware: no AVX-512 on this CPU";
   std::vector<float> xs;
   for (double x = -87.0; x <= 88.0; x += 0.00731) xs.push_back(float(x));
   xs.push_back(0.0f);
@@ -47,7 +47,7 @@ TEST(AttentionAvx512, ExpRelativeErrorWithinFourUlp) {
 }
 
 TEST(AttentionAvx512, SoftmaxRowSumsToOneAndReturnsLogSumExp) {
-  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  if (!cpu_has_avx512()) GTEST_SKIP() << "hardware: no AVX-512 on this CPU";
   std::mt19937 rng(1);
   std::uniform_real_distribution<float> u(-30, 30);
   for (std::ptrdiff_t t : {1, 7, 16, 33, 500}) {
@@ -156,12 +156,12 @@ static void check_against_naive_double(std::ptrdiff_t t, bool keep) {
 // T = 130: two row blocks, the second ragged (dK and dV accumulate over the blocks); T = 1100:
 // the half-height row blocks of long sequences, twenty-three of them, the last ragged.
 TEST(AttentionAvx512, ForwardAndBackwardMatchNaiveDouble) {
-  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  if (!cpu_has_avx512()) GTEST_SKIP() << "hardware: no AVX-512 on this CPU";
   check_against_naive_double(130, false);
   check_against_naive_double(1100, false);
 }
 TEST(AttentionAvx512, KeptProbabilitiesMatchNaiveDoubleAndGiveTheSameBackward) {
-  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  if (!cpu_has_avx512()) GTEST_SKIP() << "hardware: no AVX-512 on this CPU";
   check_against_naive_double(130, true);
   check_against_naive_double(1100, true);
 }

@@ -91,7 +91,7 @@ void expect_epilogue(const Mf& C, const Mf& G, const Oracle& o, const Mf& bias, 
 namespace sg = gmap::detail::avx512;
 
 TEST(SgemmAvx512, Transpose16) {
-  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  if (!cpu_has_avx512()) GTEST_SKIP() << "hardware: no AVX-512 on this CPU";
   alignas(64) float in[16][16], out[16][16];
   for (int i = 0; i < 16; ++i)
     for (int j = 0; j < 16; ++j) in[i][j] = float(i * 16 + j);
@@ -106,7 +106,7 @@ TEST(SgemmAvx512, Transpose16) {
 // Raw pointer API on strided sub-blocks of larger matrices: every shape on both sides of the
 // micro-tile (12 × 32), the packing blocks (16, kMC = 144, kKC = 512) and tiny sizes.
 TEST(SgemmAvx512, MatchesOracleOverShapesTransposesAndStrides) {
-  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  if (!cpu_has_avx512()) GTEST_SKIP() << "hardware: no AVX-512 on this CPU";
   std::mt19937 rng(42);
   const int edges[] = {1,  2,  5,  11, 12, 13,  15,  16,  17,  31, 32,
                        33, 47, 63, 64, 65, 143, 145, 257, 511, 513};
@@ -150,7 +150,7 @@ TEST(SgemmAvx512, MatchesOracleOverShapesTransposesAndStrides) {
 
 // A general stride on both sides (neither unit): the scalar packing branch.
 TEST(SgemmAvx512, GeneralStridesUseTheScalarPacking) {
-  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  if (!cpu_has_avx512()) GTEST_SKIP() << "hardware: no AVX-512 on this CPU";
   std::mt19937 rng(5);
   const Idx m = 29, n = 37, k = 41;
   Mf Abig(2 * m, 3 * k), Bbig(2 * k, 2 * n), C(m, n);
@@ -169,7 +169,7 @@ TEST(SgemmAvx512, GeneralStridesUseTheScalarPacking) {
 }
 
 TEST(SgemmAvx512, PackedBMatchesOracleAndIsReusable) {
-  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  if (!cpu_has_avx512()) GTEST_SKIP() << "hardware: no AVX-512 on this CPU";
   std::mt19937 rng(9);
   sg::PackedB packed;
   for (Idx k : {1, 64, 300})
@@ -187,7 +187,7 @@ TEST(SgemmAvx512, PackedBMatchesOracleAndIsReusable) {
 }
 
 TEST(SgemmAvx512, ZeroDepthScalesC) {
-  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  if (!cpu_has_avx512()) GTEST_SKIP() << "hardware: no AVX-512 on this CPU";
   Mf C = Mf::Constant(3, 4, 2.0f);
   sg::sgemm(3, 4, 0, 1.0f, nullptr, 0, 1, nullptr, 4, 1, 0.5f, C.data(), 4);
   EXPECT_TRUE((C.array() == 1.0f).all());
@@ -202,7 +202,7 @@ TEST(SgemmAvx512, ZeroDepthScalesC) {
 // ways (by columns: n > m; by rows: m > n).
 
 TEST(SgemmAvx512, EpilogueBiasResidualGeluMatchOracle) {
-  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  if (!cpu_has_avx512()) GTEST_SKIP() << "hardware: no AVX-512 on this CPU";
   std::mt19937 rng(21);
   for (auto [m, n, k] : {std::tuple<Idx, Idx, Idx>{12, 32, 256},
                          {13, 33, 257},
@@ -237,7 +237,7 @@ TEST(SgemmAvx512, EpilogueBiasResidualGeluMatchOracle) {
 // backward's P and dS), over ragged tiles and a depth of two passes (k > kKC: the map must be
 // taken once, on the final sum).
 TEST(SgemmAvx512, EpilogueRowShiftExpAndFactorMatchOracle) {
-  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  if (!cpu_has_avx512()) GTEST_SKIP() << "hardware: no AVX-512 on this CPU";
   std::mt19937 rng(23);
   const double eps = gmap::tol<float>::eps();
   for (auto [m, n, k] : {std::tuple<Idx, Idx, Idx>{12, 32, 64},
@@ -279,7 +279,7 @@ TEST(SgemmAvx512, EpilogueRowShiftExpAndFactorMatchOracle) {
 // and mc blocks, two depth passes), a row-major A (the transposing pack), general strides, the
 // in-place path (n ≤ 64), alpha = 0, and backend::Cpu::linear_weight_grad split both ways.
 TEST(SgemmAvx512, RowSumsOfAMatchDoubleOnEveryPath) {
-  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  if (!cpu_has_avx512()) GTEST_SKIP() << "hardware: no AVX-512 on this CPU";
   std::mt19937 rng(24);
   const auto check = [](const Mf& A, Idx rs, Idx cs, Idx m, Idx k, const Mf& sums, const Mf& start,
                         const std::string& what) {
@@ -367,7 +367,7 @@ TEST(SgemmAvx512, RowSumsOfAMatchDoubleOnEveryPath) {
 }
 
 TEST(CpuLinearEpilogue, ThreadedSplitsMatchOracle) {
-  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  if (!cpu_has_avx512()) GTEST_SKIP() << "hardware: no AVX-512 on this CPU";
   std::mt19937 rng(22);
   for (auto [m, n, k] : {std::tuple<Idx, Idx, Idx>{200, 300, 40}, {300, 100, 80}}) {
     Mf X(m, k), W(n, k), b(1, n), R(m, n), Y, G;
@@ -605,7 +605,7 @@ TEST(SgemmAvx2, CpuGemmMatchesReferenceOnOddShapes) {
 TEST(SgemmAvx2, CompiledInWhenTheCpuHasIt) {
   if (__builtin_cpu_supports("avx512f") || !__builtin_cpu_supports("avx2") ||
       !__builtin_cpu_supports("fma"))
-    GTEST_SKIP() << "not an AVX2 + FMA CPU without AVX-512";
+    GTEST_SKIP() << "hardware: not an AVX2 + FMA CPU without AVX-512";
 #if !defined(GMAP_HAS_SGEMM_AVX2)
   ADD_FAILURE() << "-march=native on an AVX2 + FMA CPU but GMAP_HAS_SGEMM_AVX2 is not defined";
 #endif
@@ -614,7 +614,7 @@ TEST(SgemmAvx2, CompiledInWhenTheCpuHasIt) {
 // This binary is built with -march=native: on an AVX-512 machine backend::Cpu must take the
 // AVX-512 path (otherwise the tests above would be vacuous).
 TEST(SgemmAvx512, CompiledInWhenTheCpuHasIt) {
-  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  if (!cpu_has_avx512()) GTEST_SKIP() << "hardware: no AVX-512 on this CPU";
 #if !defined(GMAP_HAS_SGEMM_AVX512)
   ADD_FAILURE() << "-march=native on an AVX-512 CPU but GMAP_HAS_SGEMM_AVX512 is not defined";
 #endif

@@ -1,6 +1,6 @@
 # Collision tests (need FCL; gmap::collision exists only when FCL was found).
 if(NOT TARGET gmap::collision)
-  message(STATUS "gmap: FCL not found; collision tests skipped")
+  gmap_optional_missing("FCL not found; collision tests skipped")
   return()
 endif()
 gmap_add_test(test_collision_gripper gripper.cpp LIBS gmap::collision)

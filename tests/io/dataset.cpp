@@ -208,6 +208,30 @@ TEST(Dataset, ReadRejectsBadFiles) {
   t = good;
   t.replace(t.find("\"range\": "), 9, "\"range\": \"1\", \"x\": ");
   expect_bad(t, "wrong type");
+  // Whole numbers are range-checked before they are converted (UB before the fix).
+  auto replace_value = [&](const std::string& key, const std::string& value) {
+    std::string u = good;
+    const std::size_t k = u.find("\"" + key + "\": ");
+    EXPECT_NE(k, std::string::npos) << key;
+    const std::size_t b = k + key.size() + 4;
+    const std::size_t e = u.find_first_of(",}\n", b);
+    return u.replace(b, e - b, value);
+  };
+  for (const char* v : {"1e300", "-1e300", "2.5", "0", "-7", "70000"})
+    expect_bad(replace_value("width", v), "bad width");
+  for (const char* v : {"1e300", "-1", "0.5"}) expect_bad(replace_value("valid_pixels", v), v);
+  for (const char* v : {"1e300", "0", "1.5", "-3"}) expect_bad(replace_value("label", v), v);
+  // The same text parses from memory, and names what the caller calls it.
+  gmap::io::SampleRecord from_text;
+  gmap::io::parse_joint_params(good, from_text, "mine.json");
+  EXPECT_EQ(from_text.parts.size(), 2u);
+  try {
+    gmap::io::parse_joint_params(replace_value("height", "1e300"), from_text, "mine.json");
+    ADD_FAILURE() << "a height of 1e300 was accepted";
+  } catch (const gmap::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("mine.json"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("'height'"), std::string::npos) << e.what();
+  }
   std::ofstream(json, std::ios::trunc) << good;
   EXPECT_NO_THROW(gmap::io::read_sample(dir / "s"));
   // Label files must match the cloud.

@@ -10,8 +10,10 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace fs = std::filesystem;
@@ -92,7 +94,8 @@ TYPED_TEST(NpyTyped, WriterMatchesTheSpecByteForByte) {
       std::string("{'descr': '") + descr<T>() + "', 'fortran_order': False, 'shape': (7, 3), }",
       raw(v));
   EXPECT_EQ(slurp(p), expect);
-  EXPECT_FALSE(fs::exists(p.string() + ".tmp"));
+  for (const auto& e : fs::directory_iterator(p.parent_path()))
+    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
 }
 
 TYPED_TEST(NpyTyped, RoundTripsEveryShape) {
@@ -210,4 +213,88 @@ TEST(Npy, WriteErrors) {
                gmap::invalid_argument);
   EXPECT_THROW(gmap::io::write_npy(tmp_dir() / "no_such_dir" / "x.npy", v, {2}),
                gmap::runtime_error);
+}
+
+TEST(Npy, ShapeWhoseProductOverflowsOrExceedsTheFileIsRefused) {
+  const fs::path p = tmp_dir() / "overflow.npy";
+  const std::string payload = raw(std::vector<float>{1, 2, 3, 4});
+  // 2^40 · 2^40 · 2^40 wraps std::int64_t (and to a small number modulo 2^64 · itemsize).
+  for (const char* shape :
+       {"(1099511627776, 1099511627776, 1099511627776)",
+        "(281474976710656, 281474976710656, 65536)", "(4294967296, 4294967297)", "(5,)"}) {
+    spit(p,
+         make_npy(std::string("{'descr': '<f4', 'fortran_order': False, 'shape': ") + shape + ", }",
+                  payload));
+    EXPECT_THROW(gmap::io::read_npy(p), gmap::runtime_error) << shape;
+  }
+  // An extent of 0 makes the array empty whatever the others are.
+  spit(p, make_npy("{'descr': '<f4', 'fortran_order': False, 'shape': (281474976710656, "
+                   "281474976710656, 0), }",
+                   ""));
+  const auto a = gmap::io::read_npy(p);
+  EXPECT_EQ(a.numel(), 0);
+  EXPECT_TRUE(a.values<double>().empty());
+  // numel() itself refuses an overflowing shape built by hand.
+  gmap::io::NpyArray h;
+  h.shape = {std::int64_t(1) << 40, std::int64_t(1) << 40};
+  EXPECT_THROW(h.numel(), gmap::runtime_error);
+  h.shape = {4, 1};  // and values() a shape the bytes do not hold
+  EXPECT_THROW(h.values<float>(), gmap::runtime_error);
+}
+
+TEST(Npy, ValuesRefuseWhatTheTargetTypeCannotHold) {
+  const fs::path p = tmp_dir() / "convert.npy";
+  auto expect_refused = [&](auto value, auto target, const char* what) {
+    using S = decltype(value);
+    using T = decltype(target);
+    const std::vector<S> v{S(1), value};
+    gmap::io::write_npy(p, v.data(), {2});
+    try {
+      gmap::io::read_npy(p).values<T>();
+      ADD_FAILURE() << "no throw for " << what;
+    } catch (const gmap::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("NpyArray::values: element 1"), std::string::npos)
+          << e.what();
+    }
+  };
+  expect_refused(std::numeric_limits<double>::quiet_NaN(), std::int64_t{}, "NaN to int64");
+  expect_refused(std::numeric_limits<float>::infinity(), std::int32_t{}, "inf to int32");
+  expect_refused(1e30, std::int64_t{}, "1e30 to int64");
+  expect_refused(9223372036854775808.0, std::int64_t{}, "2^63 to int64");
+  expect_refused(2.5, std::int32_t{}, "a fraction to int32");
+  expect_refused(-1.0, std::uint8_t{}, "-1 to uint8");
+  expect_refused(std::int64_t{300}, std::uint8_t{}, "300 to uint8");
+  expect_refused(std::int64_t{1} << 40, std::int32_t{}, "2^40 to int32");
+  expect_refused(std::int32_t{-1}, std::uint64_t{}, "-1 to uint64");
+  expect_refused(std::int32_t{2}, bool{}, "2 to bool");
+  // The edges that fit are kept exactly.
+  const std::vector<double> edge{-9223372036854775808.0, 9223372036854774784.0, -0.0};
+  gmap::io::write_npy(p, edge.data(), {3});
+  const auto e = gmap::io::read_npy(p).values<std::int64_t>();
+  EXPECT_EQ(e[0], std::numeric_limits<std::int64_t>::min());
+  EXPECT_EQ(e[1], std::int64_t(9223372036854774784LL));
+  EXPECT_EQ(e[2], 0);
+  const std::vector<std::int64_t> small{0, 255};
+  gmap::io::write_npy(p, small.data(), {2});
+  EXPECT_EQ(gmap::io::read_npy(p).values<std::uint8_t>(), (std::vector<std::uint8_t>{0, 255}));
+}
+
+// Writers of one path from several threads never share a temporary file: the file always reads
+// back as one of the written arrays, whole, and no temporary is left.
+TEST(Npy, ConcurrentWritersOfOnePathNeverTearTheFile) {
+  const fs::path dir = tmp_dir() / "concurrent";
+  fs::create_directories(dir);
+  const fs::path p = dir / "shared.npy";
+  std::vector<std::thread> writers;
+  for (int t = 0; t < 4; ++t)
+    writers.emplace_back([&, t] {
+      const std::vector<std::int64_t> v(1000, t);
+      for (int r = 0; r < 50; ++r) gmap::io::write_npy(p, v.data(), {1000});
+    });
+  for (auto& w : writers) w.join();
+  const auto values = gmap::io::read_npy(p).values<std::int64_t>();
+  ASSERT_EQ(values.size(), 1000u);
+  for (auto x : values) EXPECT_EQ(x, values[0]);
+  for (const auto& e : fs::directory_iterator(dir))
+    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
 }

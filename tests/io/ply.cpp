@@ -244,3 +244,74 @@ TEST(PlyErrors, WriteErrors) {
     EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
   }
 }
+
+// Counts are never trusted before they are checked against the bytes that follow: each case is
+// refused with runtime_error, without a huge allocation or a long loop (undefined behaviour or a
+// std::bad_alloc before the fix).
+TEST(PlyErrors, CountsAreCheckedAgainstTheData) {
+  const std::string xyz = "property float x\nproperty float y\nproperty float z\n";
+  const std::string list_head = "ply\nformat ascii 1.0\nelement vertex 1\n" + xyz +
+                                "property list uchar int idx\nend_header\n";
+  const std::pair<const char*, std::string> cases[] = {
+      {"list_inf.ply", list_head + "0 0 0 inf 1\n"},
+      {"list_huge.ply", list_head + "0 0 0 1e300 1\n"},
+      {"list_nan.ply", list_head + "0 0 0 nan 1\n"},
+      {"list_neg.ply", list_head + "0 0 0 -1 1\n"},
+      {"list_frac.ply", list_head + "0 0 0 1.5 1 2\n"},
+      {"list_long.ply", list_head + "0 0 0 3 1 2\n"},
+      {"ascii_1e9.ply",
+       "ply\nformat ascii 1.0\nelement vertex 1000000000\n" + xyz + "end_header\n0 0 0\n"},
+      {"ascii_2e62.ply",
+       "ply\nformat ascii 1.0\nelement vertex 4611686018427387904\n" + xyz + "end_header\n0 0 0\n"},
+      {"bin_1e9.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 1000000000\n" + xyz +
+                          "end_header\n" + std::string(12, '\0')},
+      {"bin_face_huge.ply",
+       "ply\nformat binary_little_endian 1.0\nelement face 4611686018427387904\n"
+       "property uchar flag\nelement vertex 1\n" +
+           xyz + "end_header\n" + std::string(13, '\0')},
+      {"count_trailing.ply",
+       "ply\nformat ascii 1.0\nelement vertex 1 2\n" + xyz + "end_header\n0 0 0\n"},
+  };
+  for (const auto& [name, text] : cases) {
+    const auto path = scratch(name);
+    write_text(path, text);
+    expect_runtime_error_naming(path, name);
+  }
+}
+
+TEST(Ply, PropertylessElementWithAHugeCountTakesNoBytes) {
+  // A binary element without properties occupies no bytes whatever its count: it is skipped at
+  // once (the reader used to loop 2^62 times).
+  const std::string xyz = "property float x\nproperty float y\nproperty float z\n";
+  float v[3] = {1.5f, -2.f, 3.25f};
+  std::string body(12, '\0');
+  std::memcpy(body.data(), v, 12);
+  const std::string text =
+      "ply\nformat binary_little_endian 1.0\nelement marker 4611686018427387904\n"
+      "element vertex 1\n" +
+      xyz + "end_header\n" + body;
+  const auto cloud = gmap::io::parse_ply<float>(text, "marker.ply");
+  ASSERT_EQ(cloud.points.rows(), 1);
+  EXPECT_EQ(cloud.points(0, 0), 1.5f);
+  EXPECT_EQ(cloud.points(0, 1), -2.f);
+  EXPECT_EQ(cloud.points(0, 2), 3.25f);
+}
+
+TYPED_TEST(PlyTyped, ParseFromMemoryEqualsReadFromFile) {
+  using Scalar = TypeParam;
+  const auto path = scratch("memory.ply");
+  const auto P = random_cloud<Scalar>(57, 11);
+  gmap::io::write_ply(path.string(), P);
+  std::ifstream in(path, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto a = gmap::io::parse_ply<Scalar>(bytes);
+  const auto b = gmap::io::read_ply<Scalar>(path.string());
+  EXPECT_EQ(a.points, b.points);
+  EXPECT_EQ(a.points, P);
+  try {
+    gmap::io::parse_ply<Scalar>(bytes.substr(0, bytes.size() - 5), "cut.ply");
+    ADD_FAILURE() << "a truncated buffer was accepted";
+  } catch (const gmap::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("'cut.ply'"), std::string::npos) << e.what();
+  }
+}

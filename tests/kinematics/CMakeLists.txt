@@ -24,6 +24,6 @@ if(urdfdom_FOUND AND GMAP_KDL_PARSER_INCLUDE AND GMAP_KDL_INCLUDE AND GMAP_TINYX
   target_include_directories(test_kinematics_urdf_kdl PRIVATE ${urdfdom_INCLUDE_DIRS}
     ${GMAP_KDL_PARSER_INCLUDE} ${GMAP_KDL_INCLUDE} ${GMAP_TINYXML_INCLUDE})
 else()
-  message(STATUS "gmap: urdfdom/kdl_parser not found; test_kinematics_urdf_kdl skipped "
+  gmap_optional_missing("urdfdom/kdl_parser not found; test_kinematics_urdf_kdl skipped "
                  "(install liburdfdom-dev libkdl-parser-dev liborocos-kdl-dev)")
 endif()

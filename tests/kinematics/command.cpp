@@ -202,3 +202,19 @@ TEST(Command, JsonNullAndBooleansAreRejectedAsValues) {
 }
 
 }  // namespace
+
+// Control bytes in a refused command are escaped in the message: a NUL used to cut what() before
+// the list of accepted forms (found by the command fuzzer).
+TEST(Command, ControlBytesAreEscapedInTheMessage) {
+  const std::string text = std::string("opke\0\0\x01 n by -5%", 16);
+  try {
+    gmap::Command::parse(text);
+    ADD_FAILURE() << "accepted";
+  } catch (const gmap::invalid_argument& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("accepted forms"), std::string::npos) << m;
+    EXPECT_NE(m.find("opke\\x00\\x00\\x01 n by -5%"), std::string::npos) << m;
+  }
+  EXPECT_EQ(gmap::detail::printable(std::string(300, 'a')).size(), 203u);  // cut with "..."
+  EXPECT_EQ(gmap::detail::printable("tab\there\x7f"), "tab\\x09here\\x7f");
+}

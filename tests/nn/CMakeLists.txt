@@ -39,7 +39,7 @@ if(GMAP_WITH_TORCH)
                              -march=native -Wno-maybe-uninitialized -Wno-uninitialized)
     endif()
   else()
-    message(STATUS "gmap: libtorch not found; nn libtorch parity tests skipped")
+    gmap_optional_missing("libtorch not found; nn libtorch parity tests skipped")
   endif()
 endif()
 

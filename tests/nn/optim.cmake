@@ -20,7 +20,7 @@ if(GMAP_WITH_TORCH AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/optim_torch.cpp)
     target_include_directories(test_nn_optim_torch PRIVATE ${PROJECT_SOURCE_DIR}/tools)
     target_compile_options(test_nn_optim_torch PRIVATE -Wno-unused-parameter)
   else()
-    message(STATUS "gmap: libtorch not found; AdamW/safetensors libtorch parity test skipped")
+    gmap_optional_missing("libtorch not found; AdamW/safetensors libtorch parity test skipped")
   endif()
 endif()
 

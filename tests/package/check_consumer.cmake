@@ -1,11 +1,14 @@
 # Runs with cmake -P: installs gmap into a scratch prefix, then builds and runs the consumer
-# project twice, through find_package and through add_subdirectory.
+# project twice, through find_package and through add_subdirectory. TARGETS lists the optional
+# targets (collision, nanoflann, tinyobjloader, embree) the gmap build has: each one's consumer
+# must be built and must run in both ways.
 foreach(v GMAP_SOURCE WORK)
   if(NOT DEFINED ${v})
     message(FATAL_ERROR "check_consumer.cmake: pass -D${v}=...")
   endif()
 endforeach()
 file(REMOVE_RECURSE ${WORK})
+string(REPLACE "," ";" TARGETS "${TARGETS}")
 function(run)
   execute_process(COMMAND ${ARGN} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
   if(NOT rc EQUAL 0)
@@ -22,7 +25,16 @@ run(${CMAKE_COMMAND} -S ${GMAP_SOURCE}/tests/package/consumer -B ${WORK}/by-pack
     -DCMAKE_PREFIX_PATH=${WORK}/prefix)
 run(${CMAKE_COMMAND} --build ${WORK}/by-package)
 run(${WORK}/by-package/consumer)
+foreach(t IN LISTS TARGETS)
+  if(NOT EXISTS ${WORK}/by-package/consumer_${t})
+    message(FATAL_ERROR "the installed package has no gmap::${t} (the build has it)")
+  endif()
+  run(${WORK}/by-package/consumer_${t})
+endforeach()
 run(${CMAKE_COMMAND} -S ${GMAP_SOURCE}/tests/package/consumer -B ${WORK}/by-subdirectory
     ${gen_opts} -DGMAP_CONSUME=subdirectory -DGMAP_SOURCE=${GMAP_SOURCE})
 run(${CMAKE_COMMAND} --build ${WORK}/by-subdirectory)
 run(${WORK}/by-subdirectory/consumer)
+foreach(t IN LISTS TARGETS)
+  run(${WORK}/by-subdirectory/consumer_${t})
+endforeach()

@@ -84,7 +84,7 @@ TEST(PartNetMobility, EveryObjectLoadsWithItsJointsAndLabels) {
 }
 
 TEST(PartNetMobility, QuirksFromSources) {
-  if (!have_data()) GTEST_SKIP();
+  if (!have_data()) GTEST_SKIP() << "shared data not present: " << kRoot;
   using namespace gmap::scene;
   {  // 8877: revolute range [-1.5708, -0.0] is closed at the upper end, opening is -axis.
     const auto o = load_partnet_mobility<double>(kRoot + "/8877");
@@ -127,7 +127,7 @@ TEST(PartNetMobility, QuirksFromSources) {
 }
 
 TEST(PartNetMobility, BatchContinuesPastBadObjects) {
-  if (!have_data()) GTEST_SKIP();
+  if (!have_data()) GTEST_SKIP() << "shared data not present: " << kRoot;
   const fs::path tmp = fs::temp_directory_path() / "gmap_test_pm_batch_empty";
   fs::create_directories(tmp);
   std::vector<std::string> folders;
@@ -155,7 +155,7 @@ TEST(PartNetMobility, BatchContinuesPastBadObjects) {
 
 // Moving each movable joint moves its part's vertices exactly as the GMAP ground truth says.
 TEST(PartNetMobility, GroundTruthMotionMatchesForwardKinematics) {
-  if (!have_data()) GTEST_SKIP();
+  if (!have_data()) GTEST_SKIP() << "shared data not present: " << kRoot;
   using namespace gmap::scene;
   Eigen::Isometry3d T_cam = Eigen::Isometry3d::Identity();
   T_cam.linear() = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
@@ -208,7 +208,7 @@ static urdf::ModelInterfaceSharedPtr parse_with_urdfdom(const std::string& path)
 // forward_kinematics at random joint states; visual meshes are compared with the OBJ file's
 // vertices placed by urdfdom's visual origin.
 TEST(PartNetMobility, ForwardKinematicsMatchesUrdfdom) {
-  if (!have_data()) GTEST_SKIP();
+  if (!have_data()) GTEST_SKIP() << "shared data not present: " << kRoot;
   using namespace gmap::scene;
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> U(0, 1);

@@ -289,6 +289,19 @@ TYPED_TEST(UrdfLoaderTest, RefusesMalformedFiles) {
       {"<robot><link name=\"a\"><visual><geometry><capsule/></geometry></visual></link></robot>",
        {"link 'a'", "capsule"}},
       {"<robot><link name=\"a\"><visual></visual></link></robot>", {"no <geometry>"}},
+      // Primitive sizes are file content: refused as runtime_error, with the line.
+      {"<robot><link name=\"a\"><visual><geometry><box size=\"0 1 1\"/></geometry></visual>"
+       "</link></robot>",
+       {"link 'a'", "<box> (line 1)", "not positive"}},
+      {"<robot><link name=\"a\"><visual><geometry><cylinder radius=\"-1\" length=\"1\"/>"
+       "</geometry></visual></link></robot>",
+       {"<cylinder>", "not positive"}},
+      {"<robot><link name=\"a\"><visual><geometry><cylinder radius=\"1\" length=\"0\"/>"
+       "</geometry></visual></link></robot>",
+       {"<cylinder>", "not positive"}},
+      {"<robot><link name=\"a\"><visual><geometry><sphere radius=\"0\"/></geometry></visual>"
+       "</link></robot>",
+       {"<sphere>", "not positive"}},
       {"<robot><link name=\"a\"><visual><geometry><mesh/></geometry></visual></link></robot>",
        {"'filename'"}},
       {"<robot><link/></robot>", {"'name'"}},

@@ -146,6 +146,19 @@ struct Cpu {
       C.setZero();
     else if (beta != Scalar(1))
       C *= beta;
+    // Without a factor when alpha = 1: for a one-row product Eigen would evaluate the scaled
+    // operand of its matrix-vector kernel into a temporary (a heap allocation per call).
+    if (alpha == Scalar(1)) {
+      if (!transpose_a && !transpose_b)
+        C.noalias() += A * B;
+      else if (transpose_a && !transpose_b)
+        C.noalias() += A.transpose() * B;
+      else if (!transpose_a && transpose_b)
+        C.noalias() += A * B.transpose();
+      else
+        C.noalias() += A.transpose() * B.transpose();
+      return;
+    }
     if (!transpose_a && !transpose_b)
       C.noalias() += alpha * A * B;
     else if (transpose_a && !transpose_b)

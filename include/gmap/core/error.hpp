@@ -5,6 +5,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <utility>
 
 namespace gmap {
@@ -33,6 +34,26 @@ template <class Error, class... Pieces>
   message << "[gmap] " << function << ": ";
   (message << ... << std::forward<Pieces>(pieces));
   throw Error(message.str());
+}
+
+/// Untrusted text made safe to quote in an error message: control bytes (which would cut
+/// `what()` at a NUL or garble a terminal) become \xNN, and text longer than `max` bytes is cut
+/// with "...".
+inline std::string printable(std::string_view text, std::size_t max = 200) {
+  static constexpr char hex[] = "0123456789abcdef";
+  std::string out;
+  for (std::size_t i = 0; i < text.size() && i < max; ++i) {
+    const auto c = static_cast<unsigned char>(text[i]);
+    if (c < 0x20 || c == 0x7f) {
+      out += "\\x";
+      out += hex[c >> 4];
+      out += hex[c & 15];
+    } else {
+      out += char(c);
+    }
+  }
+  if (text.size() > max) out += "...";
+  return out;
 }
 
 }  // namespace detail

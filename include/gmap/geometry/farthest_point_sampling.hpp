@@ -2,6 +2,9 @@
 /// Exact farthest point sampling (FPS), the centre selection of eq. 2 of the GMAP paper:
 /// structure-of-arrays SIMD updates over spatially coherent blocks, with an exact bounding-box
 /// test that skips the blocks a new sample cannot change.
+/// Thread safety: no shared state; calls from several threads at once are safe when each passes
+/// its own workspace and outputs (their parallel loops share the global pool, which runs one at
+/// a time; tests/concurrency/geometry.cpp).
 #pragma once
 
 #include <Eigen/Core>

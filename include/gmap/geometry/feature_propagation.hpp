@@ -1,6 +1,9 @@
 /// @file
 /// PointNet++ feature propagation (Qi et al. 2017, §3.4), the 𝒫(·) of eq. 5 of the GMAP paper:
 /// inverse-squared-distance interpolation of source features onto query points.
+/// Thread safety: no shared state; calls from several threads at once are safe when each passes
+/// its own workspace and outputs (their parallel loops share the global pool, which runs one at
+/// a time; tests/concurrency/geometry.cpp).
 #pragma once
 
 #include <Eigen/Core>

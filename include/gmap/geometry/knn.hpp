@@ -2,6 +2,9 @@
 /// Exact K-nearest-neighbour search, the patch grouping of eq. 2 of the GMAP paper: a blocked,
 /// SIMD brute-force policy and a uniform-grid policy (O(#P) build by counting sort, ring search
 /// with an exact stopping bound), chosen automatically by size.
+/// Thread safety: no shared state; calls from several threads at once are safe when each passes
+/// its own workspace and outputs (their parallel loops share the global pool, which runs one at
+/// a time; tests/concurrency/geometry.cpp).
 #pragma once
 
 #include <Eigen/Core>

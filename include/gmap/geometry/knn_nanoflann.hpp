@@ -2,6 +2,9 @@
 /// Opt-in KD-tree KNN policy on nanoflann (Debian's libnanoflann-dev): link gmap::nanoflann,
 /// which defines GMAP_HAS_NANOFLANN. The core knn (gmap/geometry/knn.hpp) needs no dependency;
 /// this header is the anchor the benchmarks and tests compare against.
+/// Thread safety: no shared state; calls from several threads at once are safe when each passes
+/// its own workspace and outputs (their parallel loops share the global pool, which runs one at
+/// a time; tests/concurrency/geometry.cpp).
 #pragma once
 
 #include <Eigen/Core>

@@ -1,6 +1,9 @@
 /// @file
 /// Multi-scale patching, eq. 2 of the GMAP paper: C₀ = P, Cᵢ = FPS(Cᵢ₋₁, mᵢ), and each centre's
 /// kᵢ nearest points of Cᵢ₋₁ (Fig. 3), with the patch points relative to their centre.
+/// Thread safety: no shared state; calls from several threads at once are safe when each passes
+/// its own workspace and outputs (their parallel loops share the global pool, which runs one at
+/// a time; tests/concurrency/geometry.cpp).
 #pragma once
 
 #include <Eigen/Core>

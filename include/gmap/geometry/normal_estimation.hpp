@@ -2,6 +2,9 @@
 /// Surface normals by PCA of the K-neighbourhood (the eigenvector of the smallest eigenvalue of
 /// the neighbourhood covariance; Hoppe et al. 1992), oriented toward a viewpoint. The planner
 /// uses the single-point form for the push/pull direction at a contact point.
+/// Thread safety: no shared state; calls from several threads at once are safe when each passes
+/// its own workspace and outputs (their parallel loops share the global pool, which runs one at
+/// a time; tests/concurrency/geometry.cpp).
 #pragma once
 
 #include <Eigen/Core>

@@ -1,6 +1,9 @@
 /// @file
 /// Point-cloud normalization, eq. 1 of the GMAP paper: centre on the mean, scale by the largest
 /// distance to it, with the maps back to the input frame.
+/// Thread safety: no shared state; calls from several threads at once are safe when each passes
+/// its own workspace and outputs (their parallel loops share the global pool, which runs one at
+/// a time; tests/concurrency/geometry.cpp).
 #pragma once
 
 #include <Eigen/Core>

@@ -5,6 +5,8 @@
 /// joint_params.json (per movable part: type, axis, position, state, range, link name; the camera
 /// pose T_camera_object and the intrinsics), plus the split files DIR/train.txt, val.txt and
 /// test.txt (9:1:1 by instance, never by sample).
+/// Thread safety: reentrant; samples of different names may be written concurrently, but one name
+/// has one writer at a time (its temporary folder is `<name>.tmp`, which a resumed run replaces).
 #pragma once
 
 #include <Eigen/Core>
@@ -21,6 +23,7 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "gmap/core/error.hpp"
@@ -131,6 +134,17 @@ inline double json_get_number(const json::Value& o, const char* key, const std::
                      std::string("key '") + key + "'", where);
 }
 
+/// A number that must be a whole number in [lo, hi] (a count, a size, a label).
+inline std::int64_t json_get_int(const json::Value& o, const char* key, std::int64_t lo,
+                                 std::int64_t hi, const std::string& where) {
+  const double x = json_get_number(o, key, where);
+  if (!(x >= double(lo) && x <= double(hi)) || x != std::floor(x))
+    json_bad(where, std::string("key '") + key + "' (" + o.find(key)->text +
+                        ") must be a whole number in [" + std::to_string(lo) + ", " +
+                        std::to_string(hi) + "]");
+  return std::int64_t(x);
+}
+
 inline Eigen::Vector3d json_get_vec3(const json::Value& o, const char* key,
                                      const std::string& where) {
   const json::Value& a = json_get(o, key, json::Value::Kind::Array, where);
@@ -191,7 +205,8 @@ inline bool sample_exists(const std::filesystem::path& dir, const std::string& n
 
 /// Writes one sample as DIR/<name>/: the files go into DIR/<name>.tmp/, which is then renamed,
 /// so an interrupted run never leaves a half-written DIR/<name>. An existing DIR/<name> is
-/// replaced.
+/// replaced: moved aside to DIR/<name>.old.tmp until the new one is in place, and put back if
+/// that rename fails.
 /// @param[in] r  seg_label and movable_label must have r.points.rows() entries
 /// @throws gmap::invalid_argument if the label counts differ from the point count or name is
 ///         empty or contains '/'
@@ -223,11 +238,94 @@ inline void write_sample(const std::filesystem::path& dir, const std::string& na
   write_npy(tmp / "seg_label.npy", r.seg_label.data(), {std::int64_t(n)});
   write_npy(tmp / "movable_label.npy", r.movable_label.data(), {std::int64_t(n)});
   detail::write_file_atomic(tmp / "joint_params.json", joint_params_json(r), "write_sample");
-  fs::remove_all(final_dir, ec);
+  // A previous sample of this name is moved aside, not deleted, until the new one is in place:
+  // if the rename fails it is put back, so a failed write never destroys it.
+  const fs::path old = dir / (name + ".old.tmp");
+  fs::remove_all(old, ec);
+  const bool had = fs::exists(final_dir);
+  if (had) {
+    fs::rename(final_dir, old, ec);
+    if (ec)
+      gmap::detail::raise<runtime_error>("write_sample", "cannot move the previous '",
+                                         final_dir.string(), "' aside: ", ec.message(),
+                                         "; check the folder's permissions");
+  }
   fs::rename(tmp, final_dir, ec);
-  if (ec)
+  if (ec) {
+    std::error_code restore;
+    if (had) fs::rename(old, final_dir, restore);
     gmap::detail::raise<runtime_error>("write_sample", "cannot rename '", tmp.string(), "' to '",
                                        final_dir.string(), "': ", ec.message());
+  }
+  if (had) fs::remove_all(old, ec);
+}
+
+/// Parses the text of a sample's joint_params.json (written by joint_params_json) into `r`'s
+/// instance, category, camera, valid_pixels, with_replacement, joint_state_q and parts. Whole
+/// numbers (image size, pixel count, part labels) are range-checked before conversion.
+/// @param[in]  text   the file's contents
+/// @param[out] r      the record to fill (points and labels are left as they are)
+/// @param[in]  where  what the error messages call the input (the file's path)
+/// @throws gmap::runtime_error naming `where` if the text is not valid JSON, lacks a key, has a
+///         value of the wrong type or out of range
+inline void parse_joint_params(std::string_view text, SampleRecord& r,
+                               const std::string& where = "joint_params.json") {
+  r.parts.clear();
+  r.joint_state_q.clear();
+  const detail::json::Value root = detail::json_parse(std::string(text), where);
+  using K = detail::json::Value::Kind;
+  using detail::json_get;
+  using detail::json_get_number;
+  if (!root.is_object()) detail::json_bad(where, "the top level must be an object");
+  r.instance = json_get(root, "instance", K::String, where).text;
+  r.category = json_get(root, "category", K::String, where).text;
+  r.valid_pixels = detail::json_get_int(root, "valid_pixels", 0, std::int64_t(1) << 40, where);
+  r.with_replacement = json_get(root, "with_replacement", K::Bool, where).boolean;
+  const detail::json::Value& cam = json_get(root, "camera", K::Object, where);
+  r.camera.width = int(detail::json_get_int(cam, "width", 1, 1 << 16, where));
+  r.camera.height = int(detail::json_get_int(cam, "height", 1, 1 << 16, where));
+  r.camera.fx = json_get_number(cam, "fx", where);
+  r.camera.fy = json_get_number(cam, "fy", where);
+  r.camera.cx = json_get_number(cam, "cx", where);
+  r.camera.cy = json_get_number(cam, "cy", where);
+  const detail::json::Value& T = json_get(cam, "T_camera_object", K::Array, where);
+  if (T.array.size() != 4) detail::json_bad(where, "T_camera_object must be 4×4");
+  for (int i = 0; i < 4; ++i) {
+    const detail::json::Value& row = T.array[std::size_t(i)];
+    if (!row.is_array() || row.array.size() != 4)
+      detail::json_bad(where, "T_camera_object must be 4×4");
+    for (int j = 0; j < 4; ++j) {
+      if (!row.array[std::size_t(j)].is_number())
+        detail::json_bad(where, "T_camera_object must hold numbers");
+      r.camera.T_camera_object(i, j) =
+          detail::json_double(row.array[std::size_t(j)], "T_camera_object entry", where);
+    }
+  }
+  if (const detail::json::Value* q = root.find("joint_state_q"); q != nullptr && q->is_array())
+    for (const detail::json::Value& x : q->array)
+      r.joint_state_q.push_back(x.is_number() ? detail::json_double(x, "joint_state_q entry", where)
+                                              : 0.0);
+  const detail::json::Value& parts = json_get(root, "parts", K::Array, where);
+  for (const detail::json::Value& p : parts.array) {
+    if (!p.is_object()) detail::json_bad(where, "each part must be an object");
+    PartRecord pr;
+    pr.label = int(detail::json_get_int(p, "label", 1, 1 << 20, where));
+    pr.link_name = json_get(p, "link_name", K::String, where).text;
+    pr.joint_name = json_get(p, "joint_name", K::String, where).text;
+    pr.semantic = json_get(p, "semantic", K::String, where).text;
+    const std::string& t = json_get(p, "type", K::String, where).text;
+    if (t == "revolute")
+      pr.type = JointType::revolute;
+    else if (t == "prismatic")
+      pr.type = JointType::prismatic;
+    else
+      detail::json_bad(where, "part type '" + t + "' is neither revolute nor prismatic");
+    pr.axis = detail::json_get_vec3(p, "axis", where);
+    pr.position = detail::json_get_vec3(p, "position", where);
+    pr.state = json_get_number(p, "state", where);
+    pr.range = json_get_number(p, "range", where);
+    r.parts.push_back(pr);
+  }
 }
 
 /// Reads the sample folder `sample_dir` written by write_sample.
@@ -254,60 +352,7 @@ inline SampleRecord read_sample(const std::filesystem::path& sample_dir) {
   std::ifstream in(sample_dir / "joint_params.json", std::ios::binary);
   if (!in) gmap::detail::raise<runtime_error>("read_sample", "cannot open '", where, "'");
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const detail::json::Value root = detail::json_parse(text, where);
-  using K = detail::json::Value::Kind;
-  using detail::json_get;
-  using detail::json_get_number;
-  if (!root.is_object()) detail::json_bad(where, "the top level must be an object");
-  r.instance = json_get(root, "instance", K::String, where).text;
-  r.category = json_get(root, "category", K::String, where).text;
-  r.valid_pixels = std::int64_t(json_get_number(root, "valid_pixels", where));
-  r.with_replacement = json_get(root, "with_replacement", K::Bool, where).boolean;
-  const detail::json::Value& cam = json_get(root, "camera", K::Object, where);
-  r.camera.width = int(json_get_number(cam, "width", where));
-  r.camera.height = int(json_get_number(cam, "height", where));
-  r.camera.fx = json_get_number(cam, "fx", where);
-  r.camera.fy = json_get_number(cam, "fy", where);
-  r.camera.cx = json_get_number(cam, "cx", where);
-  r.camera.cy = json_get_number(cam, "cy", where);
-  const detail::json::Value& T = json_get(cam, "T_camera_object", K::Array, where);
-  if (T.array.size() != 4) detail::json_bad(where, "T_camera_object must be 4×4");
-  for (int i = 0; i < 4; ++i) {
-    const detail::json::Value& row = T.array[std::size_t(i)];
-    if (!row.is_array() || row.array.size() != 4)
-      detail::json_bad(where, "T_camera_object must be 4×4");
-    for (int j = 0; j < 4; ++j) {
-      if (!row.array[std::size_t(j)].is_number())
-        detail::json_bad(where, "T_camera_object must hold numbers");
-      r.camera.T_camera_object(i, j) =
-          detail::json_double(row.array[std::size_t(j)], "T_camera_object entry", where);
-    }
-  }
-  if (const detail::json::Value* q = root.find("joint_state_q"); q != nullptr && q->is_array())
-    for (const detail::json::Value& x : q->array)
-      r.joint_state_q.push_back(x.is_number() ? detail::json_double(x, "joint_state_q entry", where)
-                                              : 0.0);
-  const detail::json::Value& parts = json_get(root, "parts", K::Array, where);
-  for (const detail::json::Value& p : parts.array) {
-    if (!p.is_object()) detail::json_bad(where, "each part must be an object");
-    PartRecord pr;
-    pr.label = int(json_get_number(p, "label", where));
-    pr.link_name = json_get(p, "link_name", K::String, where).text;
-    pr.joint_name = json_get(p, "joint_name", K::String, where).text;
-    pr.semantic = json_get(p, "semantic", K::String, where).text;
-    const std::string& t = json_get(p, "type", K::String, where).text;
-    if (t == "revolute")
-      pr.type = JointType::revolute;
-    else if (t == "prismatic")
-      pr.type = JointType::prismatic;
-    else
-      detail::json_bad(where, "part type '" + t + "' is neither revolute nor prismatic");
-    pr.axis = detail::json_get_vec3(p, "axis", where);
-    pr.position = detail::json_get_vec3(p, "position", where);
-    pr.state = json_get_number(p, "state", where);
-    pr.range = json_get_number(p, "range", where);
-    r.parts.push_back(pr);
-  }
+  parse_joint_params(text, r, where);
   return r;
 }
 

@@ -1,18 +1,28 @@
 /// @file
 /// NumPy `.npy` (format version 1.0) read/write: float32, float64, int32, int64 and uint8,
 /// little-endian, C order. The GMAP dataset layout (point_cloud.npy, seg_label.npy, ...) uses it.
+/// Thread safety: reentrant; writers of one path from several threads or processes each use their
+/// own temporary file, and the last rename wins (tests/io/npy.cpp).
 #pragma once
 
+#include <unistd.h>
 #include <Eigen/Core>
+
+#include <atomic>
 #include <bit>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <string>
+#include <string_view>
+#include <thread>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "gmap/core/error.hpp"
@@ -29,10 +39,20 @@ struct NpyArray {
   std::vector<std::int64_t> shape;  ///< e.g. {N, 3}; {} for a 0-d array
   std::vector<unsigned char> data;  ///< prod(shape)·itemsize bytes, C order, little-endian
 
-  /// Number of elements, prod(shape).
+  /// Number of elements, prod(shape) (0 when any extent is 0).
+  /// @throws gmap::runtime_error if an extent is negative or the product overflows std::int64_t
   std::int64_t numel() const {
+    for (auto d : shape)
+      if (d == 0) return 0;
     std::int64_t n = 1;
-    for (auto d : shape) n *= d;
+    for (auto d : shape) {
+      if (d < 0 || n > std::numeric_limits<std::int64_t>::max() / d)
+        gmap::detail::raise<runtime_error>("NpyArray::numel",
+                                           "the shape's product overflows "
+                                           "std::int64_t (or an extent is negative); the array "
+                                           "is corrupt");
+      n *= d;
+    }
     return n;
   }
 
@@ -97,10 +117,16 @@ static_assert(std::endian::native == std::endian::little,
               "gmap::io npy: only little-endian hosts are supported");
 
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so that a
-/// reader never sees a half-written file.
+/// reader never sees a half-written file. The temporary's name is unique to the process, thread
+/// and call (`<path>.tmp-<pid>-<thread>-<n>`), so concurrent writers of one path never share it;
+/// it is removed when the write fails.
 inline void write_file_atomic(const std::filesystem::path& path, const std::string& bytes,
                               const char* function) {
-  const std::filesystem::path tmp = path.string() + ".tmp";
+  static std::atomic<unsigned> counter{0};
+  const std::filesystem::path tmp =
+      path.string() + ".tmp-" + std::to_string(::getpid()) + "-" +
+      std::to_string(std::hash<std::thread::id>{}(std::this_thread::get_id()) % 1000000007u) + "-" +
+      std::to_string(counter.fetch_add(1));
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out)
@@ -108,10 +134,13 @@ inline void write_file_atomic(const std::filesystem::path& path, const std::stri
           function, "cannot open '", tmp.string(),
           "' for writing; check that the folder exists and is writable");
     out.write(bytes.data(), std::streamsize(bytes.size()));
-    out.flush();
-    if (!out)
+    out.close();
+    if (!out) {
+      std::error_code ignored;
+      std::filesystem::remove(tmp, ignored);
       gmap::detail::raise<runtime_error>(function, "writing '", tmp.string(),
                                          "' failed; is the disk full?");
+    }
   }
   std::error_code ec;
   std::filesystem::rename(tmp, path, ec);
@@ -196,15 +225,15 @@ void write_npy_matrix(const std::filesystem::path& path, const Eigen::DenseBase<
   write_npy(path, R.data(), shape);
 }
 
-/// Reads a `.npy` v1.0 (or v2.0/3.0 header) file holding '<f4', '<f8', '<i4', '<i8' or '|u1'
-/// data in C order.
-/// @throws gmap::runtime_error naming the file if it cannot be read, is truncated, has a bad
-///         magic or header, is Fortran-ordered, big-endian or of another dtype
-inline NpyArray read_npy(const std::filesystem::path& path) {
-  const std::string p = path.string();
-  std::ifstream in(path, std::ios::binary);
-  if (!in) gmap::detail::raise<runtime_error>("read_npy", "cannot open '", p, "'; check the path");
-  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+/// Parses the bytes of a `.npy` v1.0 (or v2.0/3.0 header) file held in memory: '<f4', '<f8',
+/// '<i4', '<i8' or '|u1' data in C order. The shape is checked against the bytes present before
+/// anything is allocated.
+/// @param[in] bytes  the file's contents
+/// @param[in] name   what the error messages call the input (a path, "<memory>")
+/// @throws gmap::runtime_error "[gmap] read_npy: '<name>' ..." if the bytes are truncated, have a
+///         bad magic or header, are Fortran-ordered, big-endian or of another dtype
+inline NpyArray parse_npy(std::string_view bytes, const std::string& name = "<memory>") {
+  const std::string& p = name;
   if (bytes.size() < 10 || std::memcmp(bytes.data(), "\x93NUMPY", 6) != 0)
     detail::npy_bad(p, "bad magic string");
   const int major = static_cast<unsigned char>(bytes[6]);
@@ -222,7 +251,7 @@ inline NpyArray read_npy(const std::filesystem::path& path) {
     detail::npy_bad(p, "unsupported format version " + std::to_string(major));
   }
   if (bytes.size() < hstart + hlen) detail::npy_bad(p, "truncated header");
-  const std::string h = bytes.substr(hstart, hlen);
+  const std::string h(bytes.substr(hstart, hlen));
   auto value_of = [&](const std::string& key) -> std::string {
     std::size_t k = h.find("'" + key + "'");
     if (k == std::string::npos) k = h.find("\"" + key + "\"");
@@ -281,10 +310,21 @@ inline NpyArray read_npy(const std::filesystem::path& path) {
       a.shape.push_back(d);
     }
   }
+  // The element count is checked against the bytes present before it is multiplied out, so a
+  // shape whose product overflows or exceeds the file is refused, never wrapped.
   const std::size_t item = detail::npy_itemsize(a.dtype);
-  std::int64_t n = a.numel();
-  const std::size_t need = std::size_t(n) * item;
   const std::size_t have = bytes.size() - hstart - hlen;
+  std::size_t n = 1;
+  bool empty = false;
+  for (auto d : a.shape) empty = empty || d == 0;
+  if (!empty)
+    for (auto d : a.shape) {
+      if (n > have / item / std::size_t(d))
+        detail::npy_bad(
+            p, "truncated data (" + std::to_string(have) + " bytes, fewer than the shape needs)");
+      n *= std::size_t(d);
+    }
+  const std::size_t need = empty ? 0 : n * item;
   if (have < need)
     detail::npy_bad(p, "truncated data (" + std::to_string(have) + " bytes, shape needs " +
                            std::to_string(need) + ")");
@@ -293,23 +333,61 @@ inline NpyArray read_npy(const std::filesystem::path& path) {
   return a;
 }
 
+/// Reads a `.npy` v1.0 (or v2.0/3.0 header) file holding '<f4', '<f8', '<i4', '<i8' or '|u1'
+/// data in C order (see parse_npy).
+/// @throws gmap::runtime_error naming the file if it cannot be read, is truncated, has a bad
+///         magic or header, is Fortran-ordered, big-endian or of another dtype
+inline NpyArray read_npy(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in)
+    gmap::detail::raise<runtime_error>("read_npy", "cannot open '", path.string(),
+                                       "'; check the path");
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad())
+    gmap::detail::raise<runtime_error>("read_npy", "reading '", path.string(), "' failed");
+  return parse_npy(bytes, path.string());
+}
+
 template <class T>
 std::vector<T> NpyArray::values() const {
   static_assert(std::is_arithmetic_v<T>, "NpyArray::values: T must be arithmetic");
+  static_assert(!std::is_same_v<T, char> && !std::is_same_v<T, wchar_t> &&
+                    !std::is_same_v<T, char8_t> && !std::is_same_v<T, char16_t> &&
+                    !std::is_same_v<T, char32_t>,
+                "NpyArray::values: use std::int8_t or std::uint8_t, not a character type");
   const std::size_t n = std::size_t(numel());
-  std::vector<T> out(n);
+  std::vector<T> out;
+  if (data.size() / detail::npy_itemsize(dtype) < n)
+    gmap::detail::raise<runtime_error>("NpyArray::values", "holds ", data.size(),
+                                       " bytes but its shape needs ", n, " elements of ",
+                                       detail::npy_itemsize(dtype), " bytes");
+  out.resize(n);
+  // A value that T cannot hold (NaN, ±inf, out of T's range, a fraction for an integer T) is
+  // refused: the conversion would be undefined behaviour or silent garbage.
+  auto bad = [](std::size_t i, double v) {
+    gmap::detail::raise<runtime_error>("NpyArray::values", "element ", i, " (", v,
+                                       ") cannot be represented in the requested type; read the "
+                                       "array with a wider or floating-point type");
+  };
   auto load = [&](auto tag) {
     using S = decltype(tag);
     for (std::size_t i = 0; i < n; ++i) {
       S s;
       std::memcpy(&s, data.data() + i * sizeof(S), sizeof(S));
+      if constexpr (std::is_same_v<T, bool>) {
+        if (!(s == S(0) || s == S(1))) bad(i, double(s));
+      } else if constexpr (std::is_integral_v<T> && std::is_floating_point_v<S>) {
+        // T holds the whole numbers of [lo, hi), both exact doubles: -2^digits (or 0) .. 2^digits.
+        const double hi = std::ldexp(1.0, std::numeric_limits<T>::digits);
+        const double lo = std::is_signed_v<T> ? -hi : 0.0;
+        if (!(double(s) >= lo && double(s) < hi) || double(s) != std::trunc(double(s)))
+          bad(i, double(s));
+      } else if constexpr (std::is_integral_v<T> && std::is_integral_v<S>) {
+        if (!std::in_range<T>(s)) bad(i, double(s));
+      }
       out[i] = T(s);
     }
   };
-  if (data.size() < n * detail::npy_itemsize(dtype))
-    gmap::detail::raise<runtime_error>("NpyArray::values", "holds ", data.size(),
-                                       " bytes but its shape needs ",
-                                       n * detail::npy_itemsize(dtype));
   switch (dtype) {
     case NpyDType::f32:
       load(float{});

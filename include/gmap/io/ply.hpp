@@ -1,7 +1,9 @@
 /// @file
 /// Point clouds to and from PLY files: `gmap::io::write_ply` (binary little-endian, atomic
-/// write through a temporary file + rename) and `gmap::io::read_ply` (ascii, binary little- and
-/// big-endian; the `vertex` element's x, y, z and optional red, green, blue).
+/// write through a temporary file + rename), `gmap::io::read_ply` and `gmap::io::parse_ply` (from
+/// a file or from bytes in memory: ascii, binary little- and big-endian; the `vertex` element's
+/// x, y, z and optional red, green, blue). Thread safety: every function is reentrant (no shared
+/// state but write_ply's atomic temporary-name counter).
 #pragma once
 
 #include <Eigen/Core>
@@ -17,6 +19,7 @@
 #include <iterator>
 #include <sstream>
 #include <string>
+#include <string_view>
 #include <system_error>
 #include <thread>
 #include <type_traits>
@@ -245,23 +248,30 @@ void write_ply(const std::string& path, const Eigen::MatrixBase<DerivedP>& P) {
   write_ply(path, P, ColorMatrix(0, 3));
 }
 
-/// Reads the `vertex` element of a PLY file (ascii, binary_little_endian or binary_big_endian):
-/// x, y, z of any numeric type, and red/green/blue (or r/g/b) when all three are present.
-/// Other properties and elements (faces, normals, ...) are skipped.
+/// Parses PLY bytes held in memory (the whole file): the `vertex` element's x, y, z of any
+/// numeric type, and red/green/blue (or r/g/b) when all three are present; other properties and
+/// elements (faces, normals, ...) are skipped. Every count in the header is checked against the
+/// bytes that follow it before anything is allocated, so a corrupt or hostile header is refused
+/// with an error instead of a huge allocation or a long loop.
 /// @tparam Scalar the type of the returned positions
-/// @param[in] path  the file
+/// @param[in] bytes  the file's contents (ascii, binary_little_endian or binary_big_endian)
+/// @param[in] name   what the error messages call the input (a path, "<memory>")
 /// @return the positions (#P by 3) and colours (#P by 3, or 0 rows)
-/// @throws gmap::runtime_error naming the file if it cannot be opened, is not a PLY file, has no
-///         vertex element with x/y/z, or is truncated or malformed
+/// @throws gmap::runtime_error naming the input if it is not a PLY file, has no vertex element
+///         with x/y/z, or is truncated or malformed (including counts larger than the data)
 template <class Scalar = float>
-PlyCloud<Scalar> read_ply(const std::string& path) {
+PlyCloud<Scalar> parse_ply(std::string_view bytes, const std::string& name = "<memory>") {
   using gmap::detail::raise;
   using namespace detail;
-  std::ifstream in(path, std::ios::binary);
-  if (!in) raise<runtime_error>("read_ply", "cannot open '", path, "'; check the path");
+  const std::string& path = name;
+  std::size_t pos = 0;  // read cursor into bytes
   std::string line;
   auto next_line = [&]() -> bool {
-    if (!std::getline(in, line)) return false;
+    if (pos >= bytes.size()) return false;
+    std::size_t e = bytes.find('\n', pos);
+    if (e == std::string_view::npos) e = bytes.size();
+    line.assign(bytes.data() + pos, e - pos);
+    pos = e < bytes.size() ? e + 1 : e;
     if (!line.empty() && line.back() == '\r') line.pop_back();
     return true;
   };
@@ -289,8 +299,10 @@ PlyCloud<Scalar> read_ply(const std::string& path) {
       have_format = true;
     } else if (word == "element") {
       PlyElement e;
-      if (!(ls >> e.name >> e.count) || e.count < 0)
-        raise<runtime_error>("read_ply", "'", path, "' has a malformed line '", line, "'");
+      std::string rest;
+      if (!(ls >> e.name >> e.count) || e.count < 0 || (ls >> rest))
+        raise<runtime_error>("read_ply", "'", path, "' has a malformed line '", line,
+                             "'; expected 'element NAME COUNT' with a count >= 0");
       elements.push_back(e);
     } else if (word == "property") {
       if (elements.empty())
@@ -334,6 +346,27 @@ PlyCloud<Scalar> read_ply(const std::string& path) {
     }
   if (vertex_element == elements.size())
     raise<runtime_error>("read_ply", "'", path, "' has no 'vertex' element");
+
+  // The fewest bytes one instance of an element can take: binary, the sizes of its scalar
+  // properties and list counts; ascii, one character and one separator per property (a line
+  // break for an element without properties). The counts up to and including 'vertex' must fit
+  // in the bytes after the header, which bounds every allocation and loop below by the input.
+  const bool ascii = format == Format::ascii;
+  std::size_t budget = bytes.size() - pos + (ascii ? 1 : 0);  // ascii: last line may lack '\n'
+  for (std::size_t e = 0; e <= vertex_element; ++e) {
+    std::size_t least = 0;
+    for (const auto& p : elements[e].properties)
+      least += ascii ? 2 : ply_size(p.is_list ? p.count_type : p.type);
+    if (ascii) least = std::max<std::size_t>(least, 1);
+    if (least == 0) continue;  // binary element without properties: takes no bytes
+    const auto count = std::uint64_t(elements[e].count);
+    if (count > budget / least)
+      raise<runtime_error>("read_ply", "'", path, "' declares ", elements[e].count, " '",
+                           elements[e].name, "' elements but only ", bytes.size() - pos,
+                           " bytes follow the header; the file is truncated or corrupt");
+    budget -= std::size_t(count) * least;
+  }
+
   const PlyElement& ve = elements[vertex_element];
   int col[6] = {-1, -1, -1, -1, -1, -1};
   for (std::size_t k = 0; k < ve.properties.size(); ++k) {
@@ -369,7 +402,7 @@ PlyCloud<Scalar> read_ply(const std::string& path) {
                          ve.count);
   };
 
-  if (format == Format::ascii) {
+  if (ascii) {
     // One element instance per line; elements before 'vertex' are skipped line by line.
     for (std::size_t e = 0; e < vertex_element; ++e)
       for (std::int64_t i = 0; i < elements[e].count; ++i)
@@ -382,14 +415,16 @@ PlyCloud<Scalar> read_ply(const std::string& path) {
       char* end = nullptr;
       for (std::size_t k = 0; k < ve.properties.size(); ++k) {
         const auto& p = ve.properties[k];
-        std::int64_t n = 1;
+        std::size_t n = 1;
         if (p.is_list) {
-          double cnt = std::strtod(s, &end);
-          if (end == s || cnt < 0) truncated(i);
+          // A list count must be a whole number no larger than what the line can hold.
+          const double cnt = std::strtod(s, &end);
+          if (end == s || !(cnt >= 0) || cnt > double(line.size()) || cnt != std::floor(cnt))
+            truncated(i);
           s = end;
-          n = std::int64_t(cnt);
+          n = std::size_t(cnt);
         }
-        for (std::int64_t j = 0; j < n; ++j) {
+        for (std::size_t j = 0; j < n; ++j) {
           double v = std::strtod(s, &end);
           if (end == s) truncated(i);
           s = end;
@@ -402,20 +437,19 @@ PlyCloud<Scalar> read_ply(const std::string& path) {
   }
 
   const bool big = format == Format::big;
-  std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  std::size_t pos = 0;
-  auto need = [&](std::size_t n) { return pos + n <= data.size(); };
+  const char* data = bytes.data();
+  auto need = [&](std::size_t n) { return n <= bytes.size() - pos; };
   auto skip_instance = [&](const PlyElement& el) -> bool {
     for (const auto& p : el.properties) {
       if (p.is_list) {
         const std::size_t cs = ply_size(p.count_type);
         if (!need(cs)) return false;
-        double cnt = ply_load(data.data() + pos, p.count_type, big);
+        const double cnt = ply_load(data + pos, p.count_type, big);
         pos += cs;
         if (cnt < 0) return false;
-        const std::size_t bytes = std::size_t(cnt) * ply_size(p.type);
-        if (!need(bytes)) return false;
-        pos += bytes;
+        const std::size_t bytes_of_list = std::size_t(cnt) * ply_size(p.type);
+        if (!need(bytes_of_list)) return false;
+        pos += bytes_of_list;
       } else {
         if (!need(ply_size(p.type))) return false;
         pos += ply_size(p.type);
@@ -423,32 +457,52 @@ PlyCloud<Scalar> read_ply(const std::string& path) {
     }
     return true;
   };
-  for (std::size_t e = 0; e < vertex_element; ++e)
+  for (std::size_t e = 0; e < vertex_element; ++e) {
+    if (elements[e].properties.empty()) continue;  // takes no bytes, whatever its count
     for (std::int64_t i = 0; i < elements[e].count; ++i)
       if (!skip_instance(elements[e]))
         raise<runtime_error>("read_ply", "'", path, "' ends inside element '", elements[e].name,
                              "'");
+  }
   for (std::int64_t i = 0; i < ve.count; ++i) {
     for (std::size_t k = 0; k < ve.properties.size(); ++k) {
       const auto& p = ve.properties[k];
       if (p.is_list) {
         const std::size_t cs = ply_size(p.count_type);
         if (!need(cs)) truncated(i);
-        double cnt = ply_load(data.data() + pos, p.count_type, big);
+        const double cnt = ply_load(data + pos, p.count_type, big);
         pos += cs;
         if (cnt < 0) truncated(i);
-        const std::size_t bytes = std::size_t(cnt) * ply_size(p.type);
-        if (!need(bytes)) truncated(i);
-        pos += bytes;
+        const std::size_t bytes_of_list = std::size_t(cnt) * ply_size(p.type);
+        if (!need(bytes_of_list)) truncated(i);
+        pos += bytes_of_list;
       } else {
         if (!need(ply_size(p.type))) truncated(i);
-        values[k] = ply_load(data.data() + pos, p.type, big);
+        values[k] = ply_load(data + pos, p.type, big);
         pos += ply_size(p.type);
       }
     }
     store(i);
   }
   return cloud;
+}
+
+/// Reads the `vertex` element of a PLY file (ascii, binary_little_endian or binary_big_endian):
+/// x, y, z of any numeric type, and red/green/blue (or r/g/b) when all three are present.
+/// Other properties and elements (faces, normals, ...) are skipped. See parse_ply.
+/// @tparam Scalar the type of the returned positions
+/// @param[in] path  the file
+/// @return the positions (#P by 3) and colours (#P by 3, or 0 rows)
+/// @throws gmap::runtime_error naming the file if it cannot be opened, is not a PLY file, has no
+///         vertex element with x/y/z, or is truncated or malformed
+template <class Scalar = float>
+PlyCloud<Scalar> read_ply(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in)
+    gmap::detail::raise<runtime_error>("read_ply", "cannot open '", path, "'; check the path");
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) gmap::detail::raise<runtime_error>("read_ply", "reading '", path, "' failed");
+  return parse_ply<Scalar>(bytes, path);
 }
 
 }  // namespace gmap::io

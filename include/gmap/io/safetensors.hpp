@@ -6,6 +6,8 @@
 /// relative to the start of the buffer; the tensors must tile it exactly (sorted by offset, each
 /// begins where the previous ends, the last ends at the end of the file), as the reference
 /// implementation requires.
+/// Thread safety: reentrant; writers of one path from several threads or processes each use their
+/// own temporary file, and the last rename wins (tests/io/npy.cpp).
 #pragma once
 
 #include <algorithm>

@@ -81,8 +81,8 @@ struct Command {
 namespace detail {
 
 [[noreturn]] inline void command_error(std::string_view text, const std::string& why) {
-  raise<invalid_argument>("Command::parse", "cannot parse \"", std::string(text), "\": ", why, "; ",
-                          Command::accepted_forms);
+  raise<invalid_argument>("Command::parse", "cannot parse \"", printable(text),
+                          "\": ", printable(why, 1000), "; ", Command::accepted_forms);
 }
 
 /// Parses a non-negative decimal number (digits with an optional fraction); false otherwise.

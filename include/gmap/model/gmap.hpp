@@ -4,6 +4,8 @@
 /// with named weights, safetensors files that carry their Config, and `perceive(cloud)`.
 ///
 /// Depends on gmap/pipeline/perception.hpp for the Perception value type only (Eigen-only).
+/// Thread safety: a Gmap keeps its inference workspace (segment(), perceive()), so one instance
+/// serves one thread at a time; load one per thread (tests/concurrency/pipeline.cpp).
 #pragma once
 
 #include <Eigen/Core>

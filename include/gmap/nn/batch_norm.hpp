@@ -1,6 +1,8 @@
 /// @file
 /// gmap::nn::BatchNorm1d: per-channel normalization over the rows of a batch
 /// (torch.nn.BatchNorm1d), training and evaluation modes, and folding into the preceding Linear.
+/// Thread safety: a layer object is used by one thread at a time (forward and backward write its
+/// caches' and gradients' storage); distinct objects are independent.
 #pragma once
 
 #include <Eigen/Core>
@@ -39,11 +41,11 @@ class BatchNorm1d {
   using Matrix = RowMatrix<Scalar>;
   /// Saved by forward.
   struct Cache {
-    Matrix xhat;            ///< N × C normalized input
-    Matrix rstd;            ///< 1 × C, 1/√(var + eps) of the statistics used
-    Matrix y, dx;           ///< N × C
+    Matrix xhat;                             ///< N × C normalized input
+    Matrix rstd;                             ///< 1 × C, 1/√(var + eps) of the statistics used
+    Matrix y, dx;                            ///< N × C
     Matrix mean, sum_dy, sum_dy_xhat, gain;  ///< 1 × C scratch
-    bool training = false;  ///< the mode forward ran in
+    bool training = false;                   ///< the mode forward ran in
   };
 
   /// @param channels C ≥ 1
@@ -182,8 +184,7 @@ class BatchNorm1d {
       s1 /= Scalar(n);
       s2 /= Scalar(n);
       for (Eigen::Index i = 0; i < n; ++i)
-        cache.dx.row(i) =
-            (dy.row(i) - s1 - cache.xhat.row(i).cwiseProduct(s2)).cwiseProduct(g);
+        cache.dx.row(i) = (dy.row(i) - s1 - cache.xhat.row(i).cwiseProduct(s2)).cwiseProduct(g);
     } else {
       for (Eigen::Index i = 0; i < n; ++i) cache.dx.row(i) = dy.row(i).cwiseProduct(g);
     }

@@ -1,5 +1,7 @@
 /// @file
 /// gmap::nn::Dropout: seeded inverted dropout.
+/// Thread safety: a layer object is used by one thread at a time (forward and backward write its
+/// caches' and gradients' storage); distinct objects are independent.
 #pragma once
 
 #include <Eigen/Core>

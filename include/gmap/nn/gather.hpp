@@ -1,6 +1,8 @@
 /// @file
 /// gmap::nn::Gather: selects rows by index (the token merge of the paper's eq. 4), from a list
 /// of indices or from an m × k neighbour table.
+/// Thread safety: a layer object is used by one thread at a time (forward and backward write its
+/// caches' and gradients' storage); distinct objects are independent.
 #pragma once
 
 #include <Eigen/Core>

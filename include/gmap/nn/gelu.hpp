@@ -1,8 +1,11 @@
 /// @file
 /// gmap::nn::GELU: the exact (erf) Gaussian error linear unit, y = x·Φ(x).
+/// Thread safety: a layer object is used by one thread at a time (forward and backward write its
+/// caches' and gradients' storage); distinct objects are independent.
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <type_traits>
@@ -40,16 +43,15 @@ class GELU {
   const Matrix& forward_cached(Cache& cache) const {
     const Matrix& x = cache.x;
     detail::ensure_shape(cache.y, x.rows(), x.cols());
-    Backend::parallel_for(x.rows(), [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned) {
-      auto xi = cache.x.middleRows(b, e - b).array();
-      auto yi = cache.y.middleRows(b, e - b).array();
+    for_blocks(x.size(), [&](Eigen::Index s, Eigen::Index len) {
+      const ConstArray xi(x.data() + s, len);
+      Array yi(cache.y.data() + s, len);
       if constexpr (std::is_same_v<Scalar, float> || std::is_same_v<Scalar, double>) {
         yi = Scalar(0.5) * xi * (Scalar(1) + (xi * Scalar(M_SQRT1_2)).erf());
       } else {
         using std::erf;
-        for (Eigen::Index i = 0; i < xi.rows(); ++i)
-          for (Eigen::Index j = 0; j < xi.cols(); ++j)
-            yi(i, j) = Scalar(0.5) * xi(i, j) * (Scalar(1) + erf(xi(i, j) * Scalar(M_SQRT1_2)));
+        for (Eigen::Index i = 0; i < len; ++i)
+          yi(i) = Scalar(0.5) * xi(i) * (Scalar(1) + erf(xi(i) * Scalar(M_SQRT1_2)));
       }
     });
     return cache.y;
@@ -62,24 +64,23 @@ class GELU {
       detail::raise<invalid_argument>("GELU::backward", "dy is ", dy.rows(), "x", dy.cols(),
                                       ", expected ", cache.x.rows(), "x", cache.x.cols());
     detail::ensure_shape(cache.dx, dy.rows(), dy.cols());
+    cache.dx = dy;  // then scaled in place, so dy may be any expression
     // forward was: y = ½·x·(1 + erf(x/√2))
     const Scalar inv_sqrt_2pi(0.3989422804014326779399460599343818684759L);
-    Backend::parallel_for(dy.rows(), [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned) {
-      auto xi = cache.x.middleRows(b, e - b).array();
-      auto dxi = cache.dx.middleRows(b, e - b).array();
-      auto dyi = dy.middleRows(b, e - b).array();
+    for_blocks(cache.x.size(), [&](Eigen::Index s, Eigen::Index len) {
+      const ConstArray xi(cache.x.data() + s, len);
+      Array dxi(cache.dx.data() + s, len);
       if constexpr (std::is_same_v<Scalar, float> || std::is_same_v<Scalar, double>) {
-        dxi = dyi * (Scalar(0.5) * (Scalar(1) + (xi * Scalar(M_SQRT1_2)).erf()) +
-                     xi * inv_sqrt_2pi * (Scalar(-0.5) * xi.square()).exp());
+        dxi *= Scalar(0.5) * (Scalar(1) + (xi * Scalar(M_SQRT1_2)).erf()) +
+               xi * inv_sqrt_2pi * (Scalar(-0.5) * xi.square()).exp();
       } else {
         using std::erf;
         using std::exp;
-        for (Eigen::Index i = 0; i < xi.rows(); ++i)
-          for (Eigen::Index j = 0; j < xi.cols(); ++j) {
-            const Scalar x = xi(i, j);
-            dxi(i, j) = dyi(i, j) * (Scalar(0.5) * (Scalar(1) + erf(x * Scalar(M_SQRT1_2))) +
-                                     x * inv_sqrt_2pi * exp(Scalar(-0.5) * x * x));
-          }
+        for (Eigen::Index i = 0; i < len; ++i) {
+          const Scalar v = xi(i);
+          dxi(i) *= Scalar(0.5) * (Scalar(1) + erf(v * Scalar(M_SQRT1_2))) +
+                    v * inv_sqrt_2pi * exp(Scalar(-0.5) * v * v);
+        }
       }
     });
     return cache.dx;
@@ -87,6 +88,23 @@ class GELU {
   void zero_grad() {}
   /// None.
   std::vector<Parameter<Scalar>> parameters() { return {}; }
+
+ private:
+  using Array = Eigen::Map<Eigen::Array<Scalar, Eigen::Dynamic, 1>>;
+  using ConstArray = Eigen::Map<const Eigen::Array<Scalar, Eigen::Dynamic, 1>>;
+  /// Runs f(start, length) over the flat storage in blocks of kBlock elements (a multiple of
+  /// every SIMD width) split over the threads. Which elements take Eigen's packet erf/exp and
+  /// which its scalar tail then depends on the size only, never on the number of threads (rows
+  /// split per thread made the results differ between GMAP_NUM_THREADS=1 and 2 on AVX-512).
+  template <class F>
+  static void for_blocks(Eigen::Index size, F&& f) {
+    constexpr Eigen::Index kBlock = 1024;
+    Backend::parallel_for((size + kBlock - 1) / kBlock,
+                          [&](std::ptrdiff_t b, std::ptrdiff_t e, unsigned) {
+                            const Eigen::Index s = Eigen::Index(b) * kBlock;
+                            f(s, std::min<Eigen::Index>(size, Eigen::Index(e) * kBlock) - s);
+                          });
+  }
 };
 
 }  // namespace gmap::nn

@@ -1,5 +1,7 @@
 /// @file
 /// gmap::nn::L2Normalize: each row divided by its Euclidean norm (clamped below at ε).
+/// Thread safety: a layer object is used by one thread at a time (forward and backward write its
+/// caches' and gradients' storage); distinct objects are independent.
 #pragma once
 
 #include <Eigen/Core>

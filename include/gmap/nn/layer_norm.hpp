@@ -1,5 +1,7 @@
 /// @file
 /// gmap::nn::LayerNorm: per-row normalization with a learned affine (torch.nn.LayerNorm(C)).
+/// Thread safety: a layer object is used by one thread at a time (forward and backward write its
+/// caches' and gradients' storage); distinct objects are independent.
 #pragma once
 
 #include <Eigen/Core>

@@ -1,5 +1,7 @@
 /// @file
 /// gmap::nn::Linear: y = x·Wᵀ + b; also PyTorch's Conv1d with kernel size 1 over points.
+/// Thread safety: a layer object is used by one thread at a time (forward and backward write its
+/// caches' and gradients' storage); distinct objects are independent.
 #pragma once
 
 #include <Eigen/Core>

@@ -1,6 +1,8 @@
 /// @file
 /// gmap::nn::MaxPool: channel-wise maximum over all rows or over groups of rows, remembering
 /// the argmax for the backward pass.
+/// Thread safety: a layer object is used by one thread at a time (forward and backward write its
+/// caches' and gradients' storage); distinct objects are independent.
 #pragma once
 
 #include <Eigen/Core>

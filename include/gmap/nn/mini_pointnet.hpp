@@ -1,6 +1,8 @@
 /// @file
 /// gmap::nn::MiniPointNet: the Point-MAE patch encoder (Pang et al. 2022, `Encoder`), which
 /// embeds each group of K points into one token.
+/// Thread safety: a layer object is used by one thread at a time (forward and backward write its
+/// caches' and gradients' storage); distinct objects are independent.
 #pragma once
 
 #include <Eigen/Core>

@@ -1,5 +1,7 @@
 /// @file
 /// gmap::nn::Mlp: the transformer feed-forward block fc1 → GELU → fc2 (timm's Mlp).
+/// Thread safety: a layer object is used by one thread at a time (forward and backward write its
+/// caches' and gradients' storage); distinct objects are independent.
 #pragma once
 
 #include <Eigen/Core>

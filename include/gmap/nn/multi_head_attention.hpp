@@ -1,5 +1,7 @@
 /// @file
 /// gmap::nn::MultiHeadAttention: self-attention with a fused qkv projection (timm's Attention).
+/// Thread safety: a layer object is used by one thread at a time (forward and backward write its
+/// caches' and gradients' storage); distinct objects are independent.
 #pragma once
 
 #include <Eigen/Core>

@@ -1,6 +1,8 @@
 /// @file
 /// gmap::nn::FeaturePropagation: PointNet++ inverse-squared-distance interpolation (the 𝒫 of
 /// eq. 5) as a layer, differentiable in the features.
+/// Thread safety: a layer object is used by one thread at a time (forward and backward write its
+/// caches' and gradients' storage); distinct objects are independent.
 #pragma once
 
 #include <Eigen/Core>

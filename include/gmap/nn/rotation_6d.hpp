@@ -1,6 +1,8 @@
 /// @file
 /// gmap::nn::Rotation6d: the continuous 6D rotation representation (Zhou et al. 2019) mapped to
 /// a rotation matrix by Gram–Schmidt.
+/// Thread safety: a layer object is used by one thread at a time (forward and backward write its
+/// caches' and gradients' storage); distinct objects are independent.
 #pragma once
 
 #include <Eigen/Core>

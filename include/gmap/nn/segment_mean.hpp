@@ -1,6 +1,8 @@
 /// @file
 /// gmap::nn::SegmentMean: the feature separator of eq. 9, the means of the rows inside and
 /// outside one part.
+/// Thread safety: a layer object is used by one thread at a time (forward and backward write its
+/// caches' and gradients' storage); distinct objects are independent.
 #pragma once
 
 #include <Eigen/Core>

@@ -1,5 +1,7 @@
 /// @file
 /// gmap::nn::Sigmoid: the logistic function y = 1/(1 + e^{−x}), elementwise.
+/// Thread safety: a layer object is used by one thread at a time (forward and backward write its
+/// caches' and gradients' storage); distinct objects are independent.
 #pragma once
 
 #include <Eigen/Core>

@@ -1,5 +1,7 @@
 /// @file
 /// gmap::nn::TransformerBlock: the pre-norm ViT block (timm's Block, Point-MAE's Block).
+/// Thread safety: a layer object is used by one thread at a time (forward and backward write its
+/// caches' and gradients' storage); distinct objects are independent.
 #pragma once
 
 #include <Eigen/Core>

@@ -1,5 +1,7 @@
 /// @file
 /// gmap::nn::TransformerEncoder: depth pre-norm blocks and a final LayerNorm.
+/// Thread safety: a layer object is used by one thread at a time (forward and backward write its
+/// caches' and gradients' storage); distinct objects are independent.
 #pragma once
 
 #include <Eigen/Core>

@@ -2,6 +2,8 @@
 /// gmap::GmapAffordance: Afford-Net (eq. 14–17) as gmap::Pipeline's affordance policy — the
 /// action proposal head gives gripper rotations at each point of the commanded part, the action
 /// scoring head the success probability of each (point, rotation, action).
+/// Thread safety: an instance (and the policies and network it holds) is used by one thread at a
+/// time; separate instances run concurrently (tests/concurrency/pipeline.cpp).
 #pragma once
 
 #include <Eigen/Core>

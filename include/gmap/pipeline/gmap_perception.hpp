@@ -2,6 +2,8 @@
 /// gmap::GmapPerception: the learned perception policy of gmap::Pipeline — GMAP's Seg-Net
 /// (eq. 7) segments the cloud and gives every point its features (eq. 5–6), Para-Net (eq. 9–10)
 /// estimates the joint of the part κ the command selects.
+/// Thread safety: an instance (and the policies and network it holds) is used by one thread at a
+/// time; separate instances run concurrently (tests/concurrency/pipeline.cpp).
 #pragma once
 
 #include <filesystem>

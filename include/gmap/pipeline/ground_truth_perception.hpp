@@ -2,6 +2,8 @@
 /// gmap::GroundTruthPerception: a PerceptionPolicy that returns a rendered sample's true labels
 /// and joints — what the demo and tests use until trained GMAP weights ship, and the upper bound a
 /// learned perception is measured against.
+/// Thread safety: an instance (and the policies and network it holds) is used by one thread at a
+/// time; separate instances run concurrently (tests/concurrency/pipeline.cpp).
 #pragma once
 
 #include <utility>

@@ -9,6 +9,8 @@
 /// (gmap/pipeline/perception.hpp, gmap/pipeline/affordance.hpp).
 ///
 /// Needs FCL and libccd (link gmap::collision).
+/// Thread safety: an instance (and the policies and network it holds) is used by one thread at a
+/// time; separate instances run concurrently (tests/concurrency/pipeline.cpp).
 #pragma once
 
 #include <Eigen/Core>

@@ -235,16 +235,28 @@ UrdfModel<Scalar> parse_urdf(std::string_view text, const std::string& urdf_path
         vis.geometry = UrdfGeometry::box;
         gmap::detail::urdf_required(ctx, shape, "size");
         vis.size = gmap::detail::urdf_vec3<Scalar>(ctx, shape, "size", Vec3::Zero());
+        if (!(vis.size.minCoeff() > Scalar(0)))
+          ctx.fail(
+              "<box> (line " + std::to_string(shape.line) + ") has a size that is not positive",
+              "give three positive extents in metres");
       } else if (shape.name == "cylinder") {
         vis.geometry = UrdfGeometry::cylinder;
         gmap::detail::urdf_required(ctx, shape, "radius");
         gmap::detail::urdf_required(ctx, shape, "length");
         vis.radius = gmap::detail::urdf_scalar<Scalar>(ctx, shape, "radius", Scalar(0));
         vis.length = gmap::detail::urdf_scalar<Scalar>(ctx, shape, "length", Scalar(0));
+        if (!(vis.radius > Scalar(0) && vis.length > Scalar(0)))
+          ctx.fail("<cylinder> (line " + std::to_string(shape.line) +
+                       ") has a radius or length that is not positive",
+                   "give a positive radius and length in metres");
       } else if (shape.name == "sphere") {
         vis.geometry = UrdfGeometry::sphere;
         gmap::detail::urdf_required(ctx, shape, "radius");
         vis.radius = gmap::detail::urdf_scalar<Scalar>(ctx, shape, "radius", Scalar(0));
+        if (!(vis.radius > Scalar(0)))
+          ctx.fail("<sphere> (line " + std::to_string(shape.line) +
+                       ") has a radius that is not positive",
+                   "give a positive radius in metres");
       } else {
         ctx.fail("unsupported geometry <" + shape.name + ">",
                  "use <mesh>, <box>, <cylinder> or <sphere>");

@@ -1,14 +1,9 @@
-// libFuzzer target for the safetensors parser (built only with -DGMAP_BUILD_FUZZERS=ON, by
-// clang++ -fsanitize=fuzzer,address). Properties checked on every input:
-//  - parse_safetensors either returns or throws gmap::runtime_error (anything else, a crash or
-//    a sanitizer report is a bug);
-//  - whatever parses can be serialized again, and re-parses to the same tensors and metadata.
-//
-// Run:  build/tests/fuzz/fuzz_safetensors -max_total_time=60 NEW_DIR tests/fuzz/corpus
+// Fuzz target: gmap::io::parse_safetensors. Properties: only gmap::runtime_error escapes;
+// whatever parses serializes again and re-parses to the same tensors and metadata.
 #include <cmath>
-#include <cstddef>
-#include <cstdint>
+#include <span>
 
+#include "fuzz/fuzz_target.hpp"
 #include "gmap/io/safetensors.hpp"
 
 namespace {
@@ -30,17 +25,17 @@ bool same(const gmap::io::TensorMap& a, const gmap::io::TensorMap& b) {
 
 }  // namespace
 
-extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+extern "C" int gmap_fuzz_one(const std::uint8_t* data, std::size_t size) {
   gmap::io::TensorMap map;
   gmap::io::Metadata meta;
   try {
     map = gmap::io::parse_safetensors(std::span<const std::uint8_t>(data, size), &meta);
   } catch (const gmap::runtime_error&) {
-    return 0;  // rejected cleanly
+    return 0;
   }
   const std::vector<std::uint8_t> bytes = gmap::io::serialize_safetensors(map, meta);
   gmap::io::Metadata meta2;
   const gmap::io::TensorMap again = gmap::io::parse_safetensors(bytes, &meta2);
-  if (!same(map, again) || meta != meta2) __builtin_trap();
-  return 0;
+  GMAP_FUZZ_CHECK(same(map, again) && meta == meta2, "round trip changed the tensors");
+  return 1;
 }

@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# The sanitized test builds (issue 19), run by .ci/run after scripts/test.sh:
+#  1. ASan + UBSan, Debug (Eigen's bounds asserts on), -O1: the unit tests of the areas in
+#     GMAP_ASAN_AREAS (default: everything but the model, pipeline and app tests, whose networks
+#     make an unoptimised sanitized build too slow for CI; those run in the Release suite) plus
+#     the fuzz corpora; any report fails the run.
+#  2. TSan, -O1: the concurrency tests (tests/concurrency, label "concurrency").
+# Usage: scripts/test_sanitizers.sh   (build folders: build-asan/, build-tsan/)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+GMAP_WITH_TORCH=OFF bash scripts/install_deps.sh
+jobs=${GMAP_JOBS:-2}
+export CCACHE_DIR=${CCACHE_DIR:-$HOME/.cache/ccache}
+areas=${GMAP_ASAN_AREAS:-"core;backend;testing;geometry;io;nn;loss;metrics;kinematics;collision;scene;fuzz"}
+common=(-DGMAP_WITH_TORCH=OFF -DGMAP_BUILD_BENCHMARKS=OFF -DGMAP_BUILD_EXAMPLES=OFF
+        -DGMAP_BUILD_APPS=OFF)
+
+asan=${GMAP_ASAN_BUILD_DIR:-build-asan}
+cmake -S . -B "$asan" -DCMAKE_BUILD_TYPE=Debug "${common[@]}" "-DGMAP_TEST_AREAS=$areas" \
+  "-DCMAKE_CXX_FLAGS=-O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined" \
+  "-DCMAKE_EXE_LINKER_FLAGS=-fsanitize=address,undefined"
+cmake --build "$asan" -j"$jobs"
+ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 \
+UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+  ctest --test-dir "$asan" --output-on-failure -j"$jobs" --timeout 1800
+
+tsan=${GMAP_TSAN_BUILD_DIR:-build-tsan}
+cmake -S . -B "$tsan" -DCMAKE_BUILD_TYPE=RelWithDebInfo "${common[@]}" \
+  "-DGMAP_TEST_AREAS=concurrency" \
+  "-DCMAKE_CXX_FLAGS=-O1 -g -fno-omit-frame-pointer -fsanitize=thread" \
+  "-DCMAKE_EXE_LINKER_FLAGS=-fsanitize=thread"
+cmake --build "$tsan" -j"$jobs"
+TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
+  ctest --test-dir "$tsan" --output-on-failure -j1 --timeout 1800 -L concurrency

@@ -1,0 +1,1 @@
+<robot name="d"><link name="a"/><link name="b"><visual><geometry><sphere radius="0.1"/></geometry></visual></link><joint name="s" type="prismatic"><parent link="a"/><child link="b"/><axis xyz="0 1 0"/><limit lower="0" upper="0.4" effort="1" velocity="1"/></joint></robot>

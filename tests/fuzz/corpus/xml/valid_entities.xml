@@ -1,0 +1,1 @@
+<?xml version='1.0'?><!DOCTYPE r [<!ELEMENT r ANY>]><r a='&lt;&#65;&#x42;&quot;&apos;&gt;'>t1<![CDATA[<raw>]]><c/>t2<!-- x --></r>
