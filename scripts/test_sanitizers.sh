@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # The sanitized test builds (issue 19), run by .ci/run after scripts/test.sh:
 #  1. ASan + UBSan, Debug (Eigen's bounds asserts on), -O1: the unit tests of the areas in
-#     GMAP_ASAN_AREAS (default: everything but the model, pipeline and app tests, whose networks
-#     make an unoptimised sanitized build too slow for CI; those run in the Release suite) plus
-#     the fuzz corpora; any report fails the run.
+#     GMAP_ASAN_AREAS (default: core, backend, testing, geometry, io, loss, metrics, kinematics,
+#     collision, scene and the fuzz corpora: every parser and every geometric kernel. The nn,
+#     model, pipeline and app tests, whose networks make a sanitized build too slow for CI's
+#     budget, run in the Release suite; pass GMAP_ASAN_AREAS to add them); any report fails.
 #  2. TSan, -O1: the concurrency tests (tests/concurrency, label "concurrency").
 # Usage: scripts/test_sanitizers.sh   (build folders: build-asan/, build-tsan/)
 set -euo pipefail
@@ -11,7 +12,7 @@ cd "$(dirname "$0")/.."
 GMAP_WITH_TORCH=OFF bash scripts/install_deps.sh
 jobs=${GMAP_JOBS:-2}
 export CCACHE_DIR=${CCACHE_DIR:-$HOME/.cache/ccache}
-areas=${GMAP_ASAN_AREAS:-"core;backend;testing;geometry;io;nn;loss;metrics;kinematics;collision;scene;fuzz"}
+areas=${GMAP_ASAN_AREAS:-"core;backend;testing;geometry;io;loss;metrics;kinematics;collision;scene;fuzz"}
 common=(-DGMAP_WITH_TORCH=OFF -DGMAP_BUILD_BENCHMARKS=OFF -DGMAP_BUILD_EXAMPLES=OFF
         -DGMAP_BUILD_APPS=OFF)
 

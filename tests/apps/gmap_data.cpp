@@ -149,9 +149,11 @@ TEST(GmapData, SigkillAtRandomMomentsThenResumeGivesTheSameBytes) {
   const long long full =
       gmap::test::time_ms([&] { ASSERT_EQ(run(base + " --out " + A.string()), 0); });
   std::mt19937 rng(19);
-  std::uniform_real_distribution<double> fraction(0.05, 0.95);
+  // Each resumed run has less left to do, so the kill times are fractions of the uninterrupted
+  // run's time from 2% to 60%, drawn until three kills have interrupted a run (at most 12 tries).
+  std::uniform_real_distribution<double> fraction(0.02, 0.6);
   int interrupted = 0;
-  for (int k = 0; k < 5; ++k) {
+  for (int k = 0; k < 12 && interrupted < 3; ++k) {
     const auto delay = std::chrono::milliseconds(std::max(5LL, (long long)(fraction(rng) * full)));
     interrupted += gmap::test::run_and_kill(
         "\"" + std::string(GMAP_DATA_EXE) + "\" " + base + " --out " + K.string() + " 2>/dev/null",

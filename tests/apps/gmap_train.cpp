@@ -195,9 +195,11 @@ TEST_F(GmapTrain, SigkillAtRandomMomentsThenResumeGivesTheSameBytes) {
   long long full = 0;
   full = gmap::test::time_ms([&] { ASSERT_EQ(train(args_a, log), 0) << slurp(log); });
   std::mt19937 rng(23);
-  std::uniform_real_distribution<double> fraction(0.05, 0.95);
+  // Each resumed run has less left to do, so the kill times are fractions of the uninterrupted
+  // run's time from 2% to 60%, drawn until three kills have interrupted a run (at most 12 tries).
+  std::uniform_real_distribution<double> fraction(0.02, 0.6);
   int interrupted = 0;
-  for (int k = 0; k < 5; ++k) {
+  for (int k = 0; k < 12 && interrupted < 3; ++k) {
     const auto delay = std::chrono::milliseconds(std::max(5LL, (long long)(fraction(rng) * full)));
     interrupted +=
         gmap::test::run_and_kill("env GMAP_NUM_THREADS=2 \"" + std::string(GMAP_TRAIN_EXE) + "\" " +

@@ -116,14 +116,17 @@ TEST(LongRun, InferenceAllocatesNothingInSteadyState) {
     const M& s = net.afford().score(Fp_all, R, action_all, sc);
     sink += (*so.part)(0, 0) + (*po.direction)(0, 0) + s(0, 0);
   };
-  inference();  // sizes every cache (and starts the thread pool)
+  // Two warm-up calls: the first sizes every cache (and starts the thread pool); buffers that
+  // layers swap between their caches instead of copying reach their final owners on the second.
+  inference();
+  inference();
   EXPECT_GT(allocations_of([] {
               std::vector<int> v(3);
               EXPECT_EQ(v[0], 0);
             }),
             0)
       << "the counter does not see allocations";
-  for (int round = 0; round < 3; ++round) EXPECT_EQ(allocations_of(inference), 0) << round;
+  for (int round = 0; round < 5; ++round) EXPECT_EQ(allocations_of(inference), 0) << round;
   EXPECT_TRUE(std::isfinite(sink));
 }
 
