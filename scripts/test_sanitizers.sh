@@ -2,9 +2,10 @@
 # The sanitized test builds (issue 19), run by .ci/run after scripts/test.sh:
 #  1. ASan + UBSan, Debug (Eigen's bounds asserts on), -O1: the unit tests of the areas in
 #     GMAP_ASAN_AREAS (default: core, backend, testing, geometry, io, loss, metrics, kinematics,
-#     collision, scene and the fuzz corpora: every parser and every geometric kernel. The nn,
-#     model, pipeline and app tests, whose networks make a sanitized build too slow for CI's
-#     budget, run in the Release suite; pass GMAP_ASAN_AREAS to add them); any report fails.
+#     scene and the fuzz corpora: every parser and every geometric kernel. The nn, model,
+#     pipeline, app and collision tests run in the Release suite: their sanitized debug builds
+#     are too slow for CI's budget (one FCL collision test alone took over 9 minutes to compile
+#     and assemble here); pass GMAP_ASAN_AREAS to add them); any report fails.
 #  2. TSan, -O1: the concurrency tests (tests/concurrency, label "concurrency").
 # Usage: scripts/test_sanitizers.sh   (build folders: build-asan/, build-tsan/)
 set -euo pipefail
@@ -12,12 +13,12 @@ cd "$(dirname "$0")/.."
 GMAP_WITH_TORCH=OFF bash scripts/install_deps.sh
 jobs=${GMAP_JOBS:-2}
 export CCACHE_DIR=${CCACHE_DIR:-$HOME/.cache/ccache}
-areas=${GMAP_ASAN_AREAS:-"core;backend;testing;geometry;io;loss;metrics;kinematics;collision;scene;fuzz"}
+areas=${GMAP_ASAN_AREAS:-"core;backend;testing;geometry;io;loss;metrics;kinematics;scene;fuzz"}
 common=(-DGMAP_WITH_TORCH=OFF -DGMAP_BUILD_BENCHMARKS=OFF -DGMAP_BUILD_EXAMPLES=OFF
         -DGMAP_BUILD_APPS=OFF)
 
 asan=${GMAP_ASAN_BUILD_DIR:-build-asan}
-cmake -S . -B "$asan" -DCMAKE_BUILD_TYPE=Debug "${common[@]}" "-DGMAP_TEST_AREAS=$areas" \
+cmake -S . -B "$asan" -DCMAKE_BUILD_TYPE=Debug "${common[@]}" "-DGMAP_TEST_AREAS=$areas" -DGMAP_SANITIZED=ON \
   "-DCMAKE_CXX_FLAGS=-O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined" \
   "-DCMAKE_EXE_LINKER_FLAGS=-fsanitize=address,undefined"
 cmake --build "$asan" -j"$jobs"
@@ -26,7 +27,7 @@ UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir "$asan" --output-on-failure -j"$jobs" --timeout 1800
 
 tsan=${GMAP_TSAN_BUILD_DIR:-build-tsan}
-cmake -S . -B "$tsan" -DCMAKE_BUILD_TYPE=RelWithDebInfo "${common[@]}" \
+cmake -S . -B "$tsan" -DCMAKE_BUILD_TYPE=RelWithDebInfo "${common[@]}" -DGMAP_SANITIZED=ON \
   "-DGMAP_TEST_AREAS=concurrency" \
   "-DCMAKE_CXX_FLAGS=-O1 -g -fno-omit-frame-pointer -fsanitize=thread" \
   "-DCMAKE_EXE_LINKER_FLAGS=-fsanitize=thread"

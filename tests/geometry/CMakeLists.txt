@@ -5,7 +5,14 @@ gmap_add_test(test_geometry_knn knn.cpp)
 gmap_add_test(test_geometry_multi_scale_patches multi_scale_patches.cpp)
 gmap_add_test(test_geometry_feature_propagation feature_propagation.cpp)
 gmap_add_test(test_geometry_normal_estimation normal_estimation.cpp)
-gmap_add_test(test_geometry_steady_state steady_state.cpp)
+# steady_state.cpp replaces malloc to count allocations, which a sanitizer's own allocator
+# forbids: it is left out of the sanitized builds (GMAP_SANITIZED, set by test_sanitizers.sh).
+set(_gmap_steady_state steady_state)
+if(GMAP_SANITIZED)
+  set(_gmap_steady_state)
+else()
+  gmap_add_test(test_geometry_steady_state steady_state.cpp)
+endif()
 if(TARGET gmap::nanoflann)
   gmap_add_test(test_geometry_knn_nanoflann knn_nanoflann.cpp LIBS gmap::nanoflann)
 endif()
@@ -18,7 +25,7 @@ include(CheckCXXCompilerFlag)
 check_cxx_compiler_flag(-march=native GMAP_HAS_MARCH_NATIVE)
 if(GMAP_HAS_MARCH_NATIVE)
   foreach(t farthest_point_sampling knn feature_propagation multi_scale_patches normal_estimation
-      steady_state)
+      ${_gmap_steady_state})
     gmap_add_test(test_geometry_${t}_native ${t}.cpp)
     # GCC 12 + Eigen in AVX-512 report false -Wmaybe-uninitialized and -Warray-bounds.
     target_compile_options(test_geometry_${t}_native PRIVATE -march=native -ffp-contract=off

@@ -11,8 +11,11 @@ if(TARGET gmap::collision)
   gmap_add_test(test_pipeline_interaction_outcome interaction_outcome.cpp LIBS gmap::collision)
   target_compile_options(test_pipeline_interaction_outcome PRIVATE -Wno-array-bounds
                          -Wno-maybe-uninitialized)
-  gmap_add_test(test_pipeline_long_run long_run.cpp LIBS gmap::collision)
-  target_compile_options(test_pipeline_long_run PRIVATE -Wno-array-bounds -Wno-maybe-uninitialized)
+  if(NOT GMAP_SANITIZED)  # replaces malloc to count allocations (see tests/geometry)
+    gmap_add_test(test_pipeline_long_run long_run.cpp LIBS gmap::collision)
+    target_compile_options(test_pipeline_long_run PRIVATE -Wno-array-bounds
+                           -Wno-maybe-uninitialized)
+  endif()
 else()
   gmap_optional_missing("FCL not found; pipeline test skipped")
 endif()
