@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# The sanitized test builds (issue 19), run by .ci/run after scripts/test.sh:
+# The sanitized test builds (issue 19). Not yet called by .ci/run: measured cold on the 2-core VM
+# (ccache off, 2026-12-22) the ASan build takes about 13 min and the TSan build about 5, so added
+# to scripts/test.sh (~31 min cold) they would exceed CI's 45-minute budget.
 #  1. ASan + UBSan, Debug (Eigen's bounds asserts on), -O1: the unit tests of the areas in
 #     GMAP_ASAN_AREAS (default: core, backend, testing, geometry, io, loss, metrics, kinematics,
 #     scene and the fuzz corpora: every parser and every geometric kernel. The nn, model,
