@@ -10,43 +10,7 @@
 
 #include "geometry/oracle.hpp"
 #include "gmap/geometry.hpp"
-
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* __libc_memalign(std::size_t, std::size_t);
-}
-namespace {
-std::atomic<long> g_allocations{0};
-}
-extern "C" {
-void* malloc(std::size_t n) {
-  ++g_allocations;
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t n, std::size_t s) {
-  ++g_allocations;
-  return __libc_calloc(n, s);
-}
-void* realloc(void* p, std::size_t n) {
-  ++g_allocations;
-  return __libc_realloc(p, n);
-}
-void* aligned_alloc(std::size_t a, std::size_t n) {
-  ++g_allocations;
-  return __libc_memalign(a, n);
-}
-void* memalign(std::size_t a, std::size_t n) {
-  ++g_allocations;
-  return __libc_memalign(a, n);
-}
-int posix_memalign(void** out, std::size_t a, std::size_t n) {
-  ++g_allocations;
-  *out = __libc_memalign(a, n);
-  return *out ? 0 : 12;  // ENOMEM
-}
-}
+#include "malloc_counter.hpp"
 
 namespace {
 template <class Scalar>
@@ -54,18 +18,11 @@ class SteadyState : public ::testing::Test {};
 using Scalars = ::testing::Types<float, double>;
 TYPED_TEST_SUITE(SteadyState, Scalars);
 
-/// Allocations made by f().
-template <class F>
-long allocations_of(F&& f) {
-  const long before = g_allocations.load();
-  f();
-  return g_allocations.load() - before;
-}
 }  // namespace
 
 TYPED_TEST(SteadyState, TheCounterSeesAllocations) {
   // The oracle of this test: a fresh Eigen matrix and a fresh vector must be counted.
-  const long n = allocations_of([] {
+  const long n = gmap::test::allocations_of([] {
     gmap::RowMatrix<TypeParam> M(100, 3);
     std::vector<int> v(10);
     M.setZero();
@@ -102,7 +59,7 @@ TYPED_TEST(SteadyState, KernelsAllocateNothingOnReuse) {
       gmap::multi_scale_patches(P, scales, ms, ms_ws);
     };
     all();  // sizes the workspaces (and starts the thread pool)
-    EXPECT_EQ(allocations_of(all), 0) << "threads " << threads;
-    EXPECT_EQ(allocations_of(all), 0) << "threads " << threads;
+    EXPECT_EQ(gmap::test::allocations_of(all), 0) << "threads " << threads;
+    EXPECT_EQ(gmap::test::allocations_of(all), 0) << "threads " << threads;
   }
 }

@@ -18,57 +18,14 @@
 #include "gmap/pipeline/gmap_affordance.hpp"
 #include "gmap/pipeline/gmap_perception.hpp"
 #include "gmap/pipeline/pipeline.hpp"
+#include "malloc_counter.hpp"
 #include "model/mesh_sample.hpp"
 #include "model/model_check.hpp"
-
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* __libc_memalign(std::size_t, std::size_t);
-}
-namespace {
-std::atomic<long> g_allocations{0};
-}
-extern "C" {
-void* malloc(std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t n, std::size_t s) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_calloc(n, s);
-}
-void* realloc(void* p, std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_realloc(p, n);
-}
-void* aligned_alloc(std::size_t a, std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_memalign(a, n);
-}
-void* memalign(std::size_t a, std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  return __libc_memalign(a, n);
-}
-int posix_memalign(void** out, std::size_t a, std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  *out = __libc_memalign(a, n);
-  return *out ? 0 : 12;  // ENOMEM
-}
-}
 
 namespace {
 
 using Net = gmap::model::Gmap<float>;
 using M = gmap::RowMatrix<float>;
-
-template <class F>
-long allocations_of(F&& f) {
-  const long before = g_allocations.load();
-  f();
-  return g_allocations.load() - before;
-}
 
 // Resident set size in bytes (/proc/self/statm's second field, in pages).
 long rss_bytes() {
@@ -120,13 +77,14 @@ TEST(LongRun, InferenceAllocatesNothingInSteadyState) {
   // layers swap between their caches instead of copying reach their final owners on the second.
   inference();
   inference();
-  EXPECT_GT(allocations_of([] {
+  EXPECT_GT(gmap::test::allocations_of([] {
               std::vector<int> v(3);
               EXPECT_EQ(v[0], 0);
             }),
             0)
       << "the counter does not see allocations";
-  for (int round = 0; round < 5; ++round) EXPECT_EQ(allocations_of(inference), 0) << round;
+  for (int round = 0; round < 5; ++round)
+    EXPECT_EQ(gmap::test::allocations_of(inference), 0) << round;
   EXPECT_TRUE(std::isfinite(sink));
 }
 
