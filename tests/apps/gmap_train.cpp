@@ -99,6 +99,19 @@ std::vector<std::vector<double>> read_log(const fs::path& p,
   return rows;
 }
 
+// Two runs of `steps` steps ended with the same bytes, and their logs hold every step once with
+// the same values in every column but the last (samples_per_s, a timing).
+void expect_same_run(const fs::path& a, const fs::path& b, std::size_t steps) {
+  EXPECT_EQ(slurp(a / "model.safetensors"), slurp(b / "model.safetensors"));
+  EXPECT_EQ(slurp(a / "checkpoint.safetensors"), slurp(b / "checkpoint.safetensors"));
+  const auto la = read_log(a / "log.csv"), lb = read_log(b / "log.csv");
+  ASSERT_EQ(la.size(), steps);
+  ASSERT_EQ(lb.size(), steps);
+  for (std::size_t i = 0; i < la.size(); ++i)
+    for (std::size_t c = 0; c + 1 < la[i].size(); ++c)
+      EXPECT_EQ(la[i][c], lb[i][c]) << "step " << i + 1 << " column " << c;
+}
+
 // Names of temporary files (".tmp" anywhere in the name) under `dir`.
 std::vector<std::string> temporaries(const fs::path& dir) {
   std::vector<std::string> v;
@@ -171,15 +184,8 @@ TEST_F(GmapTrain, ResumedRunMatchesAnUninterruptedOne) {
   EXPECT_NE(slurp(log).find("--resume"), std::string::npos) << slurp(log);
   ASSERT_EQ(train(seg_args(B, 8) + " --resume", log), 0) << slurp(log);
   EXPECT_NE(slurp(log).find("resumed at step 4"), std::string::npos) << slurp(log);
-  EXPECT_EQ(slurp(A / "model.safetensors"), slurp(B / "model.safetensors"));
-  EXPECT_EQ(slurp(A / "checkpoint.safetensors"), slurp(B / "checkpoint.safetensors"));
   // The resumed log has every step once, with the uninterrupted run's values (but the timing).
-  const auto la = read_log(A / "log.csv"), lb = read_log(B / "log.csv");
-  ASSERT_EQ(la.size(), 8u);
-  ASSERT_EQ(lb.size(), 8u);
-  for (std::size_t i = 0; i < la.size(); ++i)
-    for (std::size_t k = 0; k + 1 < la[i].size(); ++k)
-      EXPECT_EQ(la[i][k], lb[i][k]) << "step " << i + 1 << " column " << k;
+  expect_same_run(A, B, 8);
   // One thread instead of two: the same bytes. (On AVX-512 hosts GELU's rows split per thread
   // once sent different elements through Eigen's packet and scalar erf, which this caught.)
   ASSERT_EQ(train(seg_args(C, 8), log, "GMAP_NUM_THREADS=1"), 0) << slurp(log);
@@ -213,14 +219,7 @@ TEST_F(GmapTrain, SigkillAtRandomMomentsThenResumeGivesTheSameBytes) {
   }
   EXPECT_GE(interrupted, 3) << "the kills came too late to interrupt (run took " << full << " ms)";
   ASSERT_EQ(train(args_k + " --resume", log), 0) << slurp(log);
-  EXPECT_EQ(slurp(A / "model.safetensors"), slurp(K / "model.safetensors"));
-  EXPECT_EQ(slurp(A / "checkpoint.safetensors"), slurp(K / "checkpoint.safetensors"));
-  const auto la = read_log(A / "log.csv"), lk = read_log(K / "log.csv");
-  ASSERT_EQ(la.size(), 12u);
-  ASSERT_EQ(lk.size(), 12u);
-  for (std::size_t i = 0; i < la.size(); ++i)
-    for (std::size_t c = 0; c + 1 < la[i].size(); ++c)  // all but samples_per_s
-      EXPECT_EQ(la[i][c], lk[i][c]) << "step " << i + 1 << " column " << c;
+  expect_same_run(A, K, 12);
 }
 
 TEST_F(GmapTrain, ExportLoadsWithTheRunsWeights) {
