@@ -29,6 +29,7 @@
 //                  [--weights FILE] [--ground-truth] [--geometric-affordance]
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -37,6 +38,7 @@
 #include <fstream>
 #include <memory>
 #include <string>
+#include <system_error>
 #include <vector>
 
 #include "gmap/collision.hpp"
@@ -72,6 +74,25 @@ struct Args {
   bool geometric_affordance = false;
 };
 
+/// The whole of `v` as an integer of type Int (std::from_chars: no sign for an unsigned type, no
+/// leading blanks, nothing after the digits).
+/// @param[in] what     what the option takes ("a non-negative integer")
+/// @param[in] example  a valid value, for the message
+/// @throws gmap::invalid_argument naming the option `k`, the value and what it takes
+template <class Int>
+Int parse_integer(const std::string& k, const std::string& v, const char* what,
+                  const char* example) {
+  Int x{};
+  const auto [end, ec] = std::from_chars(v.data(), v.data() + v.size(), x);
+  const std::string fix = "; pass e.g. " + k + " " + example;
+  if (ec == std::errc::result_out_of_range)
+    throw gmap::invalid_argument("[gmap] gmap-demo: " + k + " '" + v + "' is out of range for " +
+                                 what + fix);
+  if (v.empty() || ec != std::errc() || end != v.data() + v.size())
+    throw gmap::invalid_argument("[gmap] gmap-demo: " + k + " '" + v + "' is not " + what + fix);
+  return x;
+}
+
 Args parse_args(int argc, char** argv) {
   Args a;
   for (int i = 1; i < argc; ++i) {
@@ -83,11 +104,11 @@ Args parse_args(int argc, char** argv) {
     if (k == "--category")
       a.category = value();
     else if (k == "--seed")
-      a.seed = std::stoul(value());
+      a.seed = parse_integer<unsigned long>(k, value(), "a non-negative integer", "7");
     else if (k == "--command")
       a.command = value();
     else if (k == "--points")
-      a.points = std::stol(value());
+      a.points = parse_integer<long>(k, value(), "an integer", "8192");
     else if (k == "--out")
       a.out = value();
     else if (k == "--weights")
@@ -308,7 +329,13 @@ int main(int argc, char** argv) {
     }
 
     // Files: the cloud by part, the axis and the gripper path; the plan as CSV.
-    std::filesystem::create_directories(args.out);
+    {
+      std::error_code ec;
+      std::filesystem::create_directories(args.out, ec);
+      if (ec)
+        throw gmap::runtime_error("[gmap] gmap-demo: cannot create " + args.out + " (" +
+                                  ec.message() + "); check --out");
+    }
     const Eigen::Index n_axis = 100, n_path = Eigen::Index(plan.waypoints.size());
     Points P(sample.points.rows() + n_axis + n_path, 3);
     Eigen::Matrix<unsigned char, Eigen::Dynamic, 3, Eigen::RowMajor> C(P.rows(), 3);
@@ -335,9 +362,17 @@ int main(int argc, char** argv) {
     }
     const std::string ply = args.out + "/gmap_demo.ply";
     gmap::io::write_ply(ply, P, C);
-    const std::string csv = args.out + "/gmap_demo_plan.csv";
+    const std::string csv = args.out + "/gmap_demo_plan.csv", csv_tmp = csv + ".tmp";
     {
-      std::ofstream f(csv + ".tmp");
+      // Written to a temporary and renamed: a failed write or rename leaves no partial CSV (an
+      // older plan stays) and no temporary.
+      std::error_code ec;
+      auto fail = [&](const std::string& what) {
+        std::error_code ignored;
+        std::filesystem::remove(csv_tmp, ignored);
+        throw gmap::runtime_error("[gmap] gmap-demo: " + what + "; check --out");
+      };
+      std::ofstream f(csv_tmp);
       f << "t,phase,s,x,y,z,qw,qx,qy,qz\n";
       for (const auto& w : plan.waypoints) {
         const Eigen::Quaterniond qr(w.T_world_ee.rotation());
@@ -346,9 +381,11 @@ int main(int argc, char** argv) {
           << ',' << t.z() << ',' << qr.w() << ',' << qr.x() << ',' << qr.y() << ',' << qr.z()
           << '\n';
       }
-      if (!f) throw gmap::runtime_error("[gmap] gmap-demo: cannot write " + csv + "; check --out");
+      f.close();
+      if (!f) fail("cannot write " + csv_tmp);
+      std::filesystem::rename(csv_tmp, csv, ec);
+      if (ec) fail("cannot rename " + csv_tmp + " onto " + csv + " (" + ec.message() + ")");
     }
-    std::filesystem::rename(csv + ".tmp", csv);
     std::printf("\nwrote %s (cloud by part, axis in red, gripper path in green) and %s\n",
                 ply.c_str(), csv.c_str());
     std::printf("total %.1f ms\n", ms_since(t_start));

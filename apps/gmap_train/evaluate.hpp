@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -56,6 +57,7 @@ inline EvalTable evaluate(const EvalOptions& o) {
   Augment none;
   none.enabled = false;
   typename gmap::model::AffordNet<float>::ScoreCache score_cache;
+  std::set<std::string> seen;  // the categories of the data, for the --categories message
   for (const auto& path : samples) {
     gmap::io::SampleRecord r;
     try {
@@ -65,6 +67,7 @@ inline EvalTable evaluate(const EvalOptions& o) {
                                                path.string(), " (", e.what(),
                                                "); regenerate it or drop it from the split file");
     }
+    seen.insert(r.category);
     if (!o.categories.empty() &&
         ("," + o.categories + ",").find("," + r.category + ",") == std::string::npos)
       continue;
@@ -133,6 +136,14 @@ inline EvalTable evaluate(const EvalOptions& o) {
         }
       }
     }
+  }
+  // --categories that match nothing would give a report of zero samples: a clear error instead,
+  // as seg and para give (filter_categories), before any report is written.
+  if (!o.categories.empty() && t.samples == 0) {
+    std::string have;
+    for (const auto& c : seen) have += (have.empty() ? "" : ",") + c;
+    gmap::detail::raise<gmap::runtime_error>("gmap-train eval", "no sample of --categories ",
+                                             o.categories, "; the data has ", have);
   }
   auto finish = [](EvalTable& x) {
     if (x.samples) x.miou /= double(x.samples);

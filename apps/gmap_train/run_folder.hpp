@@ -173,15 +173,21 @@ class RunFolder {
         out << header << "\n";
         for (auto& r : rows) out << r << "\n";
         out.close();
-        if (!out)
+        if (!out) {
+          std::error_code ignored;  // a partial temporary is of no use; the old log stays
+          fs::remove(tmp, ignored);
           gmap::detail::raise<gmap::runtime_error>(fn_.c_str(), "cannot write ", tmp.string(),
                                                    "; pass a writable --out");
+        }
       }
       fs::rename(tmp, log_path_, ec);
-      if (ec)
+      if (ec) {
+        std::error_code ignored;
+        fs::remove(tmp, ignored);
         gmap::detail::raise<gmap::runtime_error>(fn_.c_str(), "cannot rename ", tmp.string(),
                                                  " onto ", log_path_.string(), " (", ec.message(),
                                                  ")");
+      }
     }
     log_.open(log_path_, std::ios::app);
     if (!log_)

@@ -9,6 +9,7 @@
 #include "gmap/backend/reference.hpp"
 #include "gmap/core/error.hpp"
 #include "gmap/core/parallel.hpp"
+#include "gmap/core/read_file.hpp"
 #include "gmap/core/tolerance.hpp"
 #include "gmap/geometry.hpp"
 #include "gmap/io.hpp"

@@ -19,3 +19,9 @@ if(TARGET gmap::embree AND CLI11_FOUND AND GMAP_BUILD_APPS AND TARGET gmap::coll
     GMAP_TRAIN_EXE="$<TARGET_FILE:gmap-train>" GMAP_DATA_EXE="$<TARGET_FILE:gmap-data>")
   add_dependencies(test_apps_gmap_train gmap-train gmap-data)
 endif()
+# gmap-demo's refusals and exit codes (the tool needs gmap::embree and gmap::collision, no CLI11).
+if(TARGET gmap::embree AND GMAP_BUILD_APPS AND TARGET gmap::collision)
+  gmap_add_test(test_apps_gmap_demo gmap_demo.cpp)
+  target_compile_definitions(test_apps_gmap_demo PRIVATE GMAP_DEMO_EXE="$<TARGET_FILE:gmap-demo>")
+  add_dependencies(test_apps_gmap_demo gmap-demo)
+endif()

@@ -194,12 +194,76 @@ TEST(GmapData, RenderEverySharedPartNetMobilityObject) {
   EXPECT_EQ(gmap::io::read_sample(D / "7128_00").instance, "7128");
 }
 
-TEST(GmapData, BadArgumentsFail) {
+// `args` fails with exit status `rc` and `fragment` on stderr.
+void expect_fails(const std::string& args, int rc, const std::string& fragment) {
+  SCOPED_TRACE("gmap-data " + args);
+  fs::create_directories(kRoot);
   const fs::path log = kRoot / "bad.log";
-  EXPECT_NE(run("generate --categories sofa --out " + (kRoot / "X").string(), log), 0);
-  EXPECT_NE(slurp(log).find("sofa"), std::string::npos);
-  EXPECT_NE(run("generate --instances 1", log), 0);                  // no --out
-  EXPECT_NE(run("render --out " + (kRoot / "Y").string(), log), 0);  // no --urdf
-  EXPECT_NE(run("", log), 0);                                        // no subcommand
-  EXPECT_NE(run("generate --points 0 --out " + (kRoot / "Z").string(), log), 0);
+  EXPECT_EQ(run(args, log), rc) << slurp(log);
+  EXPECT_NE(slurp(log).find(fragment), std::string::npos) << slurp(log);
+}
+
+TEST(GmapData, BadArgumentsFail) {
+  const std::string out = " --out " + (kRoot / "X").string();
+  // Command-line syntax: CLI11's messages and exit codes (CLI::ExitCodes: RequiredError 106,
+  // ValidationError 105, ExtrasError 109).
+  expect_fails("generate --instances 1", 106, "--out is required");
+  expect_fails("render" + out, 106, "--urdf is required");
+  expect_fails("", 106, "A subcommand is required");
+  expect_fails("generate --bogus" + out, 109, "The following argument was not expected: --bogus");
+  expect_fails("generate --points 0" + out, 105, "--points: Value 0 not in range 1 to 10000000");
+  expect_fails("generate --states 0" + out, 105, "--states: Value 0 not in range 1 to 100000");
+  expect_fails("generate --width 7" + out, 105, "--width: Value 7 not in range 8 to 16384");
+  expect_fails("render --urdf x --height 16385" + out, 105,
+               "--height: Value 16385 not in range 8 to 16384");
+  expect_fails("generate --instances 0" + out, 105,
+               "--instances: Value 0 not in range 1 to 1000000");
+  // Refused before anything is written: exit status 2.
+  expect_fails("generate --categories microwave,sofa" + out, 2,
+               "gmap-data: [gmap] scene::parse_category: unknown category 'sofa'; use one of "
+               "storage_furniture");
+  // Camera intrinsics (a non-positive value means the default; an infinite one is refused).
+  expect_fails("generate --categories microwave --fx inf" + kTiny + out, 2,
+               "gmap-data: [gmap] gmap-data: focal lengths (inf, ");
+  expect_fails("generate --categories microwave --cy inf" + kTiny + out, 2,
+               "must be positive and the principal point finite");
+  EXPECT_FALSE(fs::exists(kRoot / "X"));
+  // Any other exception: exit status 2 (here --out is a file, so the folder cannot be made).
+  const fs::path file = kRoot / "a_file";
+  std::ofstream(file) << "x";
+  expect_fails("generate --categories microwave --instances 1 --states 1" + kTiny + " --out " +
+                   file.string(),
+               2, file.string());
+  EXPECT_EQ(slurp(kRoot / "bad.log").rfind("gmap-data: ", 0), 0u) << slurp(kRoot / "bad.log");
+  EXPECT_EQ(slurp(file), "x");
+}
+
+// A sample or an object that fails is reported, the run goes on, and the exit status is 1.
+TEST(GmapData, FailedSamplesAndObjectsExitOne) {
+  const std::string one = "generate --categories microwave --instances 1 --states 1" + kTiny;
+  // A principal point far outside the image: every ray misses the object from every viewpoint.
+  const fs::path D = kRoot / "miss";
+  expect_fails(one + " --cx 1e6 --out " + D.string(), 1,
+               "gmap-data: microwave_0000_00: no viewpoint saw the object; skipped");
+  EXPECT_FALSE(fs::exists(D / "microwave_0000_00"));
+  EXPECT_TRUE(fs::exists(D / "train.txt"));  // the splits are still written
+  // A sample that exists but is damaged, read back to add its missing cloud.ply.
+  const fs::path E = kRoot / "damaged";
+  ASSERT_EQ(run(one + " --out " + E.string()), 0);
+  std::ofstream(E / "microwave_0000_00" / "joint_params.json", std::ios::trunc) << "{";
+  expect_fails(one + " --ply --out " + E.string(), 1,
+               "gmap-data: microwave_0000_00: [gmap] read_sample: '" +
+                   (E / "microwave_0000_00" / "joint_params.json").string() +
+                   "' is not valid JSON");
+  EXPECT_FALSE(fs::exists(E / "microwave_0000_00" / "cloud.ply"));
+  // render: an object that does not load is refused, and nothing is rendered.
+  const fs::path R = kRoot / "refused";
+  expect_fails("render --urdf " + (kRoot / "no_such_object" / "mobility.urdf").string() + kTiny +
+                   " --out " + R.string(),
+               1,
+               "gmap-data: refused " + (kRoot / "no_such_object" / "mobility.urdf").string() +
+                   ": [gmap] scene::load_partnet_mobility: ");
+  EXPECT_NE(slurp(kRoot / "bad.log").find("gmap-data: 0 objects loaded, 1 refused"),
+            std::string::npos);
+  EXPECT_FALSE(fs::exists(R));
 }

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "apps/kill.hpp"
+#include "gmap/io/npy.hpp"
 #include "gmap/io/safetensors.hpp"
 #include "gmap/model/gmap.hpp"
 #include "gmap/nn/optim/adamw.hpp"
@@ -126,6 +127,31 @@ std::string train_run(const fs::path& ckpt) {
   gmap::io::Metadata meta;
   gmap::io::read_safetensors(ckpt, &meta);
   return meta["train.run"];
+}
+
+// `exe args` fails with exit status 1 and a stderr that starts with `prefix` and holds `fragment`.
+void expect_refused(const std::string& exe, const std::string& args, const std::string& prefix,
+                    const std::string& fragment) {
+  SCOPED_TRACE(args);
+  const fs::path log = kRoot / "refused.log";
+  EXPECT_EQ(run(exe, args, log), 1) << slurp(log);
+  const std::string err = slurp(log);
+  EXPECT_EQ(err.rfind(prefix, 0), 0u) << err;
+  EXPECT_NE(err.find(fragment), std::string::npos) << err;
+}
+
+// A copy of the checkpoint `from` at `to` with the metadata `key` set to `value` (or removed when
+// `value` is empty).
+void rewrite_metadata(const fs::path& from, const fs::path& to, const std::string& key,
+                      const std::string& value) {
+  gmap::io::Metadata meta;
+  const auto t = gmap::io::read_safetensors(from, &meta);
+  if (value.empty())
+    meta.erase(key);
+  else
+    meta[key] = value;
+  fs::create_directories(to.parent_path());
+  gmap::io::write_safetensors(to, t, meta);
 }
 
 class GmapTrain : public ::testing::Test {
@@ -310,6 +336,14 @@ TEST_F(GmapTrain, EvalWritesBothReports) {
     }
   }
   EXPECT_TRUE(temporaries(kRoot / "reports").empty());
+  // --categories that match no sample: refused, no report (it once wrote a table of 0 samples).
+  expect_refused(GMAP_TRAIN_EXE,
+                 "eval --weights " + (R / "model.safetensors").string() + " --data " +
+                     kData.string() + " --split all --categories Sofa --out " +
+                     (kRoot / "reports" / "NONE").string(),
+                 "gmap-train eval: ",
+                 "no sample of --categories Sofa; the data has Microwave,StorageFurniture");
+  EXPECT_FALSE(fs::exists(kRoot / "reports" / "NONE.md"));
 }
 
 TEST_F(GmapTrain, BadDataFailsAndLeavesNoRunFolder) {
@@ -361,6 +395,19 @@ TEST_F(GmapTrain, ResumeWithAnotherConfigIsRefused) {
   EXPECT_EQ(slurp(R / "checkpoint.safetensors"), ckpt);
   EXPECT_EQ(slurp(R / "log.csv"), csv);
   EXPECT_TRUE(temporaries(R).empty());
+  // A checkpoint without train.run (as save_training_state writes it), and one whose train.step
+  // is damaged: both refused before the log is touched.
+  const fs::path Q = kRoot / "X_bare", S = kRoot / "X_step";
+  rewrite_metadata(R / "checkpoint.safetensors", Q / "checkpoint.safetensors", "train.run", "");
+  expect_refused(GMAP_TRAIN_EXE, seg_args(Q, 8) + " --resume", "gmap-train: ",
+                 (Q / "checkpoint.safetensors").string() +
+                     " has no train.run metadata (not a gmap-train checkpoint); use another --out");
+  rewrite_metadata(R / "checkpoint.safetensors", S / "checkpoint.safetensors", "train.step", "4x");
+  expect_refused(GMAP_TRAIN_EXE, seg_args(S, 8) + " --resume", "gmap-train: ",
+                 (S / "checkpoint.safetensors").string() +
+                     ": train.step '4x' is not a step; the checkpoint is damaged");
+  EXPECT_FALSE(fs::exists(Q / "log.csv"));
+  EXPECT_FALSE(fs::exists(S / "log.csv"));
 }
 
 TEST_F(GmapTrain, UnwritableOutputFailsWithoutPartialFiles) {
@@ -405,6 +452,37 @@ TEST_F(GmapTrain, UnwritableOutputFailsWithoutPartialFiles) {
   EXPECT_NE(slurp(log).find("pass a writable --out"), std::string::npos) << slurp(log);
   EXPECT_TRUE(leftovers().empty());  // no folder, no weights, no .tmp of either
   if (!root) ::chmod(dir.c_str(), 0755);
+  // Outputs under a file, or whose names are taken by folders (these fail for root too).
+  const std::string T = GMAP_TRAIN_EXE;
+  const fs::path file = kRoot / "a_file", taken = kRoot / "taken";
+  std::ofstream(file) << "x";
+  const std::string eval = "eval --weights " + (R / "model.safetensors").string() + " --data " +
+                           kData.string() + " --split all --out ";
+  expect_refused(T, eval + (file / "REPORT").string(),
+                 "gmap-train eval: ", "cannot create " + file.string() + " (");
+  fs::create_directories(taken / "REPORT.md" / "x");
+  expect_refused(T, eval + (taken / "REPORT").string(), "gmap-train eval: ",
+                 "cannot rename the reports onto " + (taken / "REPORT").string() + ".{md,csv} (");
+  EXPECT_FALSE(fs::exists(taken / "REPORT.csv"));
+  EXPECT_TRUE(temporaries(taken).empty());
+  expect_refused(T,
+                 "export --checkpoint " + (R / "checkpoint.safetensors").string() + " --out " +
+                     (file / "sub" / "w.safetensors").string(),
+                 "gmap-train export: ", "cannot create " + (file / "sub").string() + " (");
+  // log.csv: its temporary's name, or its own, taken by a folder. Nothing is left but the folders.
+  const fs::path L1 = kRoot / "log_tmp_taken", L2 = kRoot / "log_taken";
+  fs::create_directories(L1 / "log.csv.tmp" / "x");
+  expect_refused(T, seg_args(L1, 2), "gmap-train: ",
+                 "cannot write " + (L1 / "log.csv.tmp").string() + "; pass a writable --out");
+  EXPECT_FALSE(fs::exists(L1 / "checkpoint.safetensors"));
+  fs::remove_all(L1);  // its .tmp folder would count as a leftover in the later tests
+  fs::create_directories(L2 / "log.csv" / "x");
+  expect_refused(T, seg_args(L2, 2), "gmap-train: ",
+                 "cannot rename " + (L2 / "log.csv.tmp").string() + " onto " +
+                     (L2 / "log.csv").string() + " (");
+  EXPECT_FALSE(fs::exists(L2 / "log.csv.tmp"));  // removed (it was once left behind)
+  EXPECT_FALSE(fs::exists(L2 / "checkpoint.safetensors"));
+  EXPECT_TRUE(fs::exists(L2 / "log.csv" / "x"));
 }
 
 TEST_F(GmapTrain, ExportRefusesFilesThatAreNotCheckpoints) {
@@ -432,6 +510,16 @@ TEST_F(GmapTrain, ExportRefusesFilesThatAreNotCheckpoints) {
   expect_refused(R / "model.safetensors", "not a training state");
   expect_refused(R / "log.csv", "not a readable safetensors file");
   expect_refused(kRoot / "missing.safetensors", "not a file");
+  // Copies of a real checkpoint with one metadata entry changed.
+  const fs::path ckpt = R / "checkpoint.safetensors", edited = kRoot / "edited" / "c.safetensors";
+  rewrite_metadata(ckpt, edited, "gmap.format", "other.v1");
+  expect_refused(edited, "is not a training state (gmap.format = 'other.v1', expected ");
+  rewrite_metadata(ckpt, edited, "train.run", "points=abc|seed=7");
+  expect_refused(edited, ": train.run does not start with a valid Config (");
+  rewrite_metadata(ckpt, edited, "train.step", "two");
+  expect_refused(edited, ": step 'two' is not an integer");
+  rewrite_metadata(ckpt, edited, "train.run", micro_other().to_string() + "|seed=7");
+  expect_refused(edited, ": its model.* tensors do not fit its train.run Config (");
   EXPECT_NE(run(GMAP_TRAIN_EXE,
                 "export --checkpoint " + (R / "checkpoint.safetensors").string() + " --out " +
                     out.string() + " --dtype bf16",
@@ -592,4 +680,141 @@ TEST_F(GmapTrain, AffordTrainsTheHeadsOnAFrozenTrunkAndResumes) {
             0);
   EXPECT_NE(slurp(log).find("gmap-train"), std::string::npos) << slurp(log);
   EXPECT_FALSE(fs::exists(C));
+}
+
+// Option checks: each subcommand refuses a bad --config, a count < 1 or a negative --warmup
+// (exit status 1, a message naming every bounded option) before it makes a run folder.
+TEST_F(GmapTrain, BadOptionsAreRefusedBeforeAnyFolder) {
+  const fs::path out = kRoot / "never";
+  const std::string T = GMAP_TRAIN_EXE, tail = " --quiet --out " + out.string();
+  const std::string data = " --data " + kData.string() + " --split all" + tail;
+  const std::string shapes = " --shapes " + kData.string() + "@all" + tail;
+  expect_refused(T, "seg" + data + " --config bogus",
+                 "gmap-train: Config::parse: ", "'bogus' is not key=value");
+  expect_refused(T, "pretrain" + shapes + " --config points=abc",
+                 "gmap-train: Config::parse: ", "'abc' is not a list of integers");
+  for (const std::string bad :
+       {"seg --steps 0", "para --batch 0", "seg --checkpoint-every 0", "para --warmup -1"})
+    expect_refused(T, bad + data, "gmap-train: ",
+                   "--steps, --batch and --checkpoint-every must be >= 1, --warmup >= 0");
+  const std::string init = " --init " + (kRoot / "missing.safetensors").string();
+  for (const std::string bad : {"--steps 0", "--batch 0", "--proposals 0", "--contacts 0",
+                                "--checkpoint-every 0", "--warmup -1"})
+    expect_refused(T, "afford " + bad + init + data, "gmap-train afford: ",
+                   "--steps, --batch, --proposals, --contacts and --checkpoint-every must be >= "
+                   "1, --warmup >= 0");
+  for (const std::string bad :
+       {"--steps 0", "--batch 0", "--decoder-depth 0", "--checkpoint-every 0", "--warmup -1"})
+    expect_refused(T, "pretrain " + bad + shapes, "gmap-train pretrain: ",
+                   "--steps, --batch, --decoder-depth and --checkpoint-every must be >= 1, "
+                   "--warmup >= 0");
+  EXPECT_FALSE(fs::exists(out));
+}
+
+// Data that yields no training example: a missing split file, --categories that match nothing,
+// no samples at all, a sample whose part labels exceed its parts or whose cloud is empty. Exit
+// status 1 and no run folder left behind.
+TEST_F(GmapTrain, DataThatYieldsNoExampleIsRefused) {
+  const fs::path out = kRoot / "never_data";
+  const std::string T = GMAP_TRAIN_EXE;
+  const std::string tail =
+      " --config \"" + micro().to_string() + "\" --steps 2 --batch 2 --quiet --out " + out.string();
+  const std::string no_split =
+      (kData / "nosuch.txt").string() +
+      " does not exist; pass a folder written by gmap-data (with train/val/test.txt)";
+  expect_refused(T, "seg --data " + kData.string() + " --split nosuch" + tail,
+                 "gmap-train: list_samples: ", no_split);
+  expect_refused(T,
+                 "afford --data " + kData.string() + " --split nosuch --init " +
+                     (kRoot / "missing.safetensors").string() + " --quiet --out " + out.string(),
+                 "gmap-train: list_samples: ", no_split);
+  expect_refused(T, "para --data " + kData.string() + " --split all --categories Sofa,Oven" + tail,
+                 "gmap-train: filter_categories: ",
+                 "no sample of --categories Sofa,Oven; the data has Microwave,StorageFurniture");
+  // A folder without split files, read as --split all: no samples (found once the run folder is
+  // made, which is then removed).
+  const fs::path empty = kRoot / "empty_ds";
+  fs::create_directories(empty);
+  expect_refused(T, "seg --data " + empty.string() + " --split all" + tail,
+                 "gmap-train: Loader: ", "no samples; check --data and --split");
+  EXPECT_FALSE(fs::exists(out));
+  // Datasets of one sample (listed in train.txt) that make_example refuses.
+  auto one_sample = [&](const fs::path& d) {
+    fs::create_directories(d);
+    fs::copy(kData / "microwave_0000_00", d / "microwave_0000_00", fs::copy_options::recursive);
+    std::ofstream(d / "train.txt") << "microwave_0000_00\n";
+    return d / "microwave_0000_00";
+  };
+  const fs::path labelled = one_sample(kRoot / "bad_part_label");
+  {
+    std::string json = slurp(labelled / "joint_params.json");
+    const auto at = json.find("{\"label\": 1,");
+    ASSERT_NE(at, std::string::npos) << json;
+    json.replace(at, 12, "{\"label\": 9,");
+    std::ofstream(labelled / "joint_params.json", std::ios::trunc) << json;
+  }
+  expect_refused(T, "seg --data " + labelled.parent_path().string() + " --split train" + tail,
+                 "gmap-train: Loader: cannot read the sample " + labelled.string(),
+                 "make_example: sample microwave_0000 has a part labelled 9");
+  EXPECT_FALSE(fs::exists(out));
+  const fs::path empty_cloud = one_sample(kRoot / "empty_cloud");
+  {
+    const float f = 0;
+    const std::int64_t i = 0;
+    gmap::io::write_npy(empty_cloud / "point_cloud.npy", &f, {0, 3});
+    gmap::io::write_npy(empty_cloud / "seg_label.npy", &i, {0});
+    gmap::io::write_npy(empty_cloud / "movable_label.npy", &i, {0});
+  }
+  expect_refused(T, "seg --data " + empty_cloud.parent_path().string() + " --split train" + tail,
+                 "gmap-train: Loader: cannot read the sample " + empty_cloud.string(),
+                 "make_example: sample microwave_0000 has 0 points and 0 labels");
+  EXPECT_FALSE(fs::exists(out));
+}
+
+// pretrain's shape folders: a missing or empty folder, and each kind of bad shape file (named in
+// the message); all found before the run folder is made.
+TEST_F(GmapTrain, PretrainRefusesBadShapes) {
+  const fs::path out = kRoot / "never_pre";
+  const std::string T = GMAP_TRAIN_EXE;
+  auto pre = [&](const fs::path& shapes) {
+    return "pretrain --shapes " + shapes.string() + " --config \"" + micro().to_string() +
+           "\" --steps 2 --batch 2 --quiet --out " + out.string();
+  };
+  expect_refused(T, pre(kRoot / "no_such_folder"), "gmap-train: list_shape_files: ",
+                 (kRoot / "no_such_folder").string() + " is not a folder; pass --shapes DIR");
+  const fs::path none = kRoot / "no_shapes";
+  fs::create_directories(none / "sub");
+  std::ofstream(none / "sub" / "notes.md") << "not a shape\n";
+  expect_refused(T, pre(none), "gmap-train: list_shape_files: ",
+                 none.string() + " holds no .obj, .off, .txt or point_cloud.npy shapes");
+  // One folder per bad file, next to a good shape (so the bad one is what is refused).
+  int k = 0;
+  auto bad_shape = [&](const std::string& name, const std::string& text, bool link = false) {
+    const fs::path d = kRoot / ("bad_shape_" + std::to_string(k++));
+    fs::create_directories(d);
+    std::ofstream(d / "a_good.txt") << "0,0,0\n1,0,0\n0,1,0\n";
+    if (link)
+      fs::create_symlink(d / "nowhere", d / name);
+    else
+      std::ofstream(d / name) << text;
+    return d;
+  };
+  auto refused = [&](const fs::path& d, const std::string& name, const std::string& what) {
+    expect_refused(T, pre(d), "gmap-train: read_shape: ", (d / name).string() + what);
+  };
+  fs::path d = bad_shape("dangling.off", "", true);
+  refused(d, "dangling.off", "");
+  EXPECT_NE(slurp(kRoot / "refused.log").find("cannot open " + (d / "dangling.off").string()),
+            std::string::npos);
+  d = bad_shape("m.off", "OFX\n3 1 0\n");
+  refused(d, "m.off", ": no OFF header; expected an OFF mesh");
+  d = bad_shape("m.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n");
+  refused(d, "m.off", ": fewer lines than the header's counts; expected an OFF mesh");
+  d = bad_shape("p.txt", "0,0,0\n1,2\n");
+  refused(d, "p.txt", ":2: not 'x,y,z[,nx,ny,nz]'; a .txt under --shapes must be a point file");
+  d = bad_shape("p.txt", "# only a comment\n");
+  refused(d, "p.txt", " has no points or non-finite coordinates");
+  d = bad_shape("flat.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n2 0 0\n3 0 1 2\n");
+  refused(d, "flat.off", ": the mesh has zero surface area");
+  EXPECT_FALSE(fs::exists(out));
 }

@@ -4,8 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <numeric>
 #include <set>
+#include <vector>
 
 #include "geometry/oracle.hpp"
 #include "gmap/core/tolerance.hpp"
@@ -87,20 +89,27 @@ TYPED_TEST(Fps, FloatAndDoubleAgree) {
   gmap::RowMatrix<float> Pf = Pd.cast<float>();
   auto Id = gmap::farthest_point_sampling(Pd, 100, 0);
   auto If = gmap::farthest_point_sampling(Pf, 100, 0);
-  // The float run follows the double run while the argmax gap is resolvable in float; compare
-  // the sampled radius (distance to the sample set) at every step instead of raw indices.
-  auto radius = [&](const gmap::IndexVector& I) {
-    std::vector<double> r;
-    for (Eigen::Index s = 1; s < I.size(); ++s) {
-      double best = 1e300;
-      for (Eigen::Index t = 0; t < s; ++t) best = std::min(best, oracle::sq(Pd, I(s), Pd, I(t)));
-      r.push_back(best);
+  // Every float choice is an ε-argmax of its own prefix: its squared distance to the samples
+  // before it (in double, on the double cloud) is the largest over the unselected points within
+  // the relative rounding of a float squared distance (16 eps). This holds whatever the seed.
+  std::vector<double> d(1000, 1e300);
+  std::vector<bool> taken(1000, false);
+  for (Eigen::Index s = 0; s < If.size(); ++s) {
+    if (s > 0) {
+      double best = 0;
+      for (Eigen::Index j = 0; j < 1000; ++j)
+        if (!taken[std::size_t(j)]) best = std::max(best, d[std::size_t(j)]);
+      EXPECT_GE(d[std::size_t(If(s))], (1 - 16 * double(gmap::tol<float>::eps())) * best) << s;
     }
-    return r;
-  };
-  auto rd = radius(Id), rf = radius(If);
-  for (std::size_t s = 0; s < rd.size(); ++s)
-    EXPECT_NEAR(rf[s], rd[s], 100 * gmap::tol<float>::eps_12()) << s;
+    taken[std::size_t(If(s))] = true;
+    for (Eigen::Index j = 0; j < 1000; ++j)
+      d[std::size_t(j)] = std::min(d[std::size_t(j)], oracle::sq(Pd, j, Pd, If(s)));
+  }
+  // For this cloud the smallest relative gap between the best and the runner-up candidate over
+  // the 99 steps is 7.4e-5, about 100 times a float squared distance's relative rounding, so the
+  // float run cannot diverge from the double one: the indices are equal.
+  EXPECT_EQ(std::vector<Eigen::Index>(If.data(), If.data() + If.size()),
+            std::vector<Eigen::Index>(Id.data(), Id.data() + Id.size()));
 }
 
 TYPED_TEST(Fps, EdgeCases) {

@@ -4,6 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <vector>
+
+#include "error_check.hpp"
 #include "geometry/oracle.hpp"
 
 namespace {
@@ -32,12 +36,14 @@ TYPED_TEST(Normals, PlaneGivesItsNormalFacingTheViewpoint) {
     ASSERT_EQ(N.rows(), 400);
     for (Eigen::Index i = 0; i < 400; ++i) {
       const Eigen::Vector3d ni = N.row(i).transpose().template cast<double>();
-      EXPECT_NEAR(ni.dot(side * n), 1.0, 32 * gmap::tol<Scalar>::eps_12()) << i;
+      // Only rounding enters (points rounded to Scalar, a 3×3 eigen-solve): measured worst
+      // |n·n_true − 1| is 1.3e-7 in float and 2.2e-16 in double, ~60× inside 64 eps.
+      EXPECT_NEAR(ni.dot(side * n), 1.0, 64 * gmap::tol<Scalar>::eps()) << i;
     }
     // Single-point form at a location off the cloud's points.
     Eigen::Matrix<Scalar, 3, 1> p = (o + 0.1 * u).template cast<Scalar>();
     auto np = gmap::estimate_normal(P, p, 12, view);
-    EXPECT_NEAR(np.template cast<double>().dot(side * n), 1.0, 32 * gmap::tol<Scalar>::eps_12());
+    EXPECT_NEAR(np.template cast<double>().dot(side * n), 1.0, 64 * gmap::tol<Scalar>::eps());
   }
 }
 
@@ -50,10 +56,16 @@ TYPED_TEST(Normals, SphereNormalsAreRadialOutward) {
   // check the normals point inward, then flip.
   Eigen::Matrix<Scalar, 3, 1> centre = Eigen::Matrix<Scalar, 3, 1>::Zero();
   auto N = gmap::estimate_normals(P, 12, centre);
-  double worst = 1;
-  for (Eigen::Index i = 0; i < 3000; ++i) worst = std::min(worst, -double(N.row(i).dot(P.row(i))));
-  // Neighbourhood radius ~0.06 on a unit sphere: the PCA normal tilts by O(r²).
-  EXPECT_GT(worst, 0.99);
+  std::vector<double> cosines(3000);
+  for (Eigen::Index i = 0; i < 3000; ++i) cosines[std::size_t(i)] = -double(N.row(i).dot(P.row(i)));
+  std::sort(cosines.begin(), cosines.end());
+  // The 12th neighbour lies ≈ 0.11 away (median; 0.22 at most) and a k-NN neighbourhood of random
+  // points is one-sided, so the PCA normal follows the radius through the neighbourhood's
+  // centroid, not through the point: the tilt is O(r). Measured on this cloud in both types: worst
+  // 5.28° (cos 0.99576), median 0.89° (cos 0.99988). Bounds: worst < 6.8°, median < 1.5° (a
+  // systematic error that the worst-case bound alone would let through).
+  EXPECT_GT(cosines.front(), 0.993);
+  EXPECT_GT(cosines[1500], 0.99966);
 }
 
 TYPED_TEST(Normals, DegenerateNeighbourhoods) {
@@ -85,5 +97,20 @@ TYPED_TEST(Normals, ErrorPaths) {
     ADD_FAILURE();
   } catch (const gmap::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("[gmap] estimate_normal: "), std::string::npos);
+  }
+}
+
+// A dynamic-size viewpoint must have exactly 3 entries, for both entry points.
+TYPED_TEST(Normals, ViewpointOfAnotherSizeIsRefused) {
+  using Scalar = TypeParam;
+  using gmap::test::expect_error;
+  auto P = oracle::random_cloud<Scalar>(10, 3);
+  const Eigen::Matrix<Scalar, 3, 1> p(0, 0, 0);
+  for (Eigen::Index n : {0, 2, 4}) {
+    const Eigen::Matrix<Scalar, Eigen::Dynamic, 1> v =
+        Eigen::Matrix<Scalar, Eigen::Dynamic, 1>::Ones(n);
+    const std::string what = "viewpoint has " + std::to_string(n) + " entries; pass a 3-vector";
+    expect_error([&] { gmap::estimate_normals(P, 3, v); }, "estimate_normals", what);
+    expect_error([&] { gmap::estimate_normal(P, p, 3, v); }, "estimate_normal", what);
   }
 }

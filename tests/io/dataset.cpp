@@ -13,6 +13,9 @@
 #include <set>
 #include <string>
 
+#include "../error_check.hpp"
+#include "../file_size_limit.hpp"
+
 namespace fs = std::filesystem;
 
 namespace {
@@ -243,4 +246,70 @@ TEST(Dataset, ReadRejectsBadFiles) {
   EXPECT_THROW(gmap::io::read_sample(dir / "s"), gmap::runtime_error);
   fs::remove(dir / "s" / "point_cloud.npy");
   EXPECT_THROW(gmap::io::read_sample(dir / "s"), gmap::runtime_error);
+}
+
+TEST(Dataset, JointParamsDefectsAreNamed) {
+  gmap::io::SampleRecord r = make_record(4, 9);
+  const std::string good = gmap::io::joint_params_json(r);
+  auto replaced = [&](const std::string& from, const std::string& to) {
+    std::string t = good;
+    const std::size_t k = t.find(from);
+    EXPECT_NE(k, std::string::npos) << from;
+    return k == std::string::npos ? t : t.replace(k, from.size(), to);
+  };
+  auto expect_bad = [&](const std::string& text, const std::string& what) {
+    gmap::io::SampleRecord out;
+    gmap::test::expect_error<gmap::runtime_error>(
+        [&] { gmap::io::parse_joint_params(text, out, "jp.json"); }, "read_sample",
+        "'jp.json': " + what + "; the file must be a joint_params.json");
+  };
+  gmap::io::SampleRecord back;
+  gmap::io::parse_joint_params(good, back, "jp.json");  // the unchanged text is accepted
+  ASSERT_EQ(back.parts.size(), 2u);
+  const std::string fx = "\"fx\": 614.9";
+  expect_bad(replaced(fx, "\"fx\": 1e400"), "key 'fx' (1e400) is out of double's range");
+  const std::string T = "\"T_camera_object\": [";
+  expect_bad(replaced(T, T + "[1, 0, 0, 0], "), "T_camera_object must be 4×4");
+  expect_bad(replaced(T, T.substr(0, T.size() - 1) +
+                             "[[1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 0, 0]], \"x\": ["),
+             "T_camera_object must be 4×4");
+  expect_bad(
+      replaced(T, T.substr(0, T.size() - 1) +
+                      "[[\"1\", 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], \"x\": ["),
+      "T_camera_object must hold numbers");
+  expect_bad(replaced("\"parts\": [", "\"parts\": [7, "), "each part must be an object");
+  expect_bad(replaced("\"axis\": [", "\"axis\": [1, "), "key 'axis' must hold 3 numbers");
+  expect_bad(replaced("\"axis\": [", "\"axis\": [\"1\", "), "key 'axis' must hold 3 numbers");
+  expect_bad(replaced("\"position\": [", "\"position\": [1, "),
+             "key 'position' must hold 3 numbers");
+}
+
+TEST(Dataset, FailedWritesKeepThePreviousSample) {
+  const fs::path dir = fresh_dir("failed_write");
+  const auto small = make_record(5, 3);
+  gmap::io::write_sample(dir, "s", small);
+  const auto big = make_record(20000, 4);
+  {
+    gmap::test::FileSizeLimit limit(8192);  // the point cloud's write fails as on a full disk
+    gmap::test::expect_error<gmap::runtime_error>([&] { gmap::io::write_sample(dir, "s", big); },
+                                                  "write_npy", "failed; is the disk full?");
+  }
+  const auto back = gmap::io::read_sample(dir / "s");
+  EXPECT_EQ(back.points, small.points);
+  EXPECT_EQ(back.seg_label, small.seg_label);
+  // A folder that cannot be created (its parent is a file) is named with the reason.
+  std::ofstream(dir / "plain_file") << "x";
+  gmap::test::expect_error<gmap::runtime_error>(
+      [&] { gmap::io::write_sample(dir / "plain_file" / "sub", "s", small); }, "write_sample",
+      "cannot create '" + (dir / "plain_file" / "sub").string() + "': ");
+  // joint_params.json missing, or a folder where it should be.
+  fs::remove(dir / "s" / "joint_params.json");
+  gmap::test::expect_error<gmap::runtime_error>(
+      [&] { gmap::io::read_sample(dir / "s"); }, "read_sample",
+      "cannot open '" + (dir / "s" / "joint_params.json").string() + "'");
+  fs::create_directories(dir / "s" / "joint_params.json");
+  gmap::test::expect_error<gmap::runtime_error>([&] { gmap::io::read_sample(dir / "s"); },
+                                                "read_sample", "is a folder, not a file");
+  gmap::test::expect_error<gmap::runtime_error>([&] { gmap::io::read_split(dir); }, "read_split",
+                                                "is a folder, not a file");
 }

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -15,6 +16,9 @@
 #include <string>
 #include <thread>
 #include <vector>
+
+#include "../error_check.hpp"
+#include "../file_size_limit.hpp"
 
 namespace fs = std::filesystem;
 
@@ -297,4 +301,64 @@ TEST(Npy, ConcurrentWritersOfOnePathNeverTearTheFile) {
   for (auto x : values) EXPECT_EQ(x, values[0]);
   for (const auto& e : fs::directory_iterator(dir))
     EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
+}
+
+TEST(Npy, EveryHeaderDefectIsNamed) {
+  const std::string f4 = raw(std::vector<float>{1, 2, 3, 4});
+  auto expect_bad = [](const std::string& bytes, const std::string& what) {
+    gmap::test::expect_error<gmap::runtime_error>(
+        [&] { gmap::io::parse_npy(bytes, "h.npy"); }, "read_npy",
+        "'h.npy' is not a valid .npy v1.0 file: " + what + "; write it with numpy.save");
+  };
+  expect_bad(std::string("\x93NUMPY\x02\x00\x05\x00\x00", 11), "truncated header");
+  expect_bad(make_npy("{'fortran_order' False, 'shape' (4,), 'descr' '<f4'}", f4),
+             "header key 'descr' has no value");
+  expect_bad(make_npy("{'descr': <f4, 'fortran_order': False, 'shape': (4,), }", f4), "bad descr");
+  expect_bad(make_npy("{'fortran_order': False, 'shape': (4,), 'descr': '<f4}", f4), "bad descr");
+  expect_bad(make_npy("{'descr': '<f4', 'fortran_order': 0, 'shape': (4,), }", f4),
+             "bad fortran_order");
+  expect_bad(make_npy("{'descr': '<f4', 'fortran_order': False, 'shape': (4, }", f4), "bad shape");
+  expect_bad(
+      make_npy("{'descr': '<f4', 'fortran_order': False, 'shape': (281474976710657,), }", f4),
+      "shape entry too large");
+  expect_bad(make_npy("{'descr': '<f4', 'fortran_order': False, 'shape': (), }", ""),
+             "truncated data (0 bytes, shape needs 4)");
+  // The same 0-d array with its one value is accepted.
+  const auto a = gmap::io::parse_npy(
+      make_npy("{'descr': '<f4', 'fortran_order': False, 'shape': (), }", f4.substr(0, 4)),
+      "h.npy");
+  EXPECT_TRUE(a.shape.empty());
+  EXPECT_EQ(a.values<float>(), std::vector<float>{1.f});
+}
+
+TEST(Npy, AFailedWriteKeepsThePreviousFileAndLeavesNoTemporary) {
+  const fs::path dir = tmp_dir() / "failed_write";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path p = dir / "a.npy";
+  const std::vector<float> small{1, 2};
+  gmap::io::write_npy(p, small.data(), {2});
+  const std::string before = slurp(p);
+  const std::vector<float> big(1 << 16, 3.f);
+  {
+    gmap::test::FileSizeLimit limit(4096);  // the write fails as on a full disk
+    gmap::test::expect_error<gmap::runtime_error>(
+        [&] { gmap::io::write_npy(p, big.data(), {1 << 16}); }, "write_npy",
+        "failed; is the disk full?");
+  }
+  EXPECT_EQ(slurp(p), before);
+  // The rename fails when the target is a folder that is not empty; the folder is untouched.
+  fs::create_directories(dir / "b.npy" / "inside");
+  gmap::test::expect_error<gmap::runtime_error>(
+      [&] { gmap::io::write_npy(dir / "b.npy", small.data(), {2}); }, "write_npy",
+      "cannot rename '" + (dir / "b.npy").string() + ".tmp-");
+  EXPECT_TRUE(fs::is_directory(dir / "b.npy" / "inside"));
+  std::vector<std::string> left;
+  for (const auto& e : fs::directory_iterator(dir)) left.push_back(e.path().filename().string());
+  std::sort(left.begin(), left.end());
+  EXPECT_EQ(left, (std::vector<std::string>{"a.npy", "b.npy"}));
+  // A folder given as the file to read is refused by name (it used to read as an empty file).
+  gmap::test::expect_error<gmap::runtime_error>([&] { gmap::io::read_npy(dir); }, "read_npy",
+                                                "is a folder, not a file");
+  fs::remove_all(dir);
 }

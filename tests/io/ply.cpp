@@ -11,6 +11,9 @@
 #include <random>
 #include <string>
 
+#include "../error_check.hpp"
+#include "../file_size_limit.hpp"
+
 namespace fs = std::filesystem;
 
 namespace {
@@ -314,4 +317,57 @@ TYPED_TEST(PlyTyped, ParseFromMemoryEqualsReadFromFile) {
   } catch (const gmap::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("'cut.ply'"), std::string::npos) << e.what();
   }
+}
+
+TEST(PlyErrors, ListsAndSkippedElementsThatEndEarlyAreNamed) {
+  const std::string xyz = "property float x\nproperty float y\nproperty float z\n";
+  auto expect_bad = [](const std::string& text, const std::string& what) {
+    gmap::test::expect_error<gmap::runtime_error>(
+        [&] { gmap::io::parse_ply<float>(text, "m.ply"); }, "read_ply", "'m.ply' " + what);
+  };
+  const std::string bin = "ply\nformat binary_little_endian 1.0\n";
+  const std::string v12(12, '\0');
+  // A vertex list with a negative (signed) count, or with items past the end of the data.
+  expect_bad(
+      bin + "element vertex 1\n" + xyz + "property list char int idx\nend_header\n" + v12 + "\xff",
+      "is truncated or malformed at vertex 0 of 1");
+  expect_bad(bin + "element vertex 1\n" + xyz + "property list uchar int idx\nend_header\n" + v12 +
+                 "\x05" + std::string(8, '\0'),
+             "is truncated or malformed at vertex 0 of 1");
+  // An element before 'vertex' whose list items run past the end (binary) ...
+  expect_bad(bin + "element face 1\nproperty list uchar int vertex_indices\nelement vertex 1\n" +
+                 xyz + "end_header\n\xc8" + std::string(16, '\0'),
+             "ends inside element 'face'");
+  // ... or with fewer lines than its count (ascii).
+  expect_bad(
+      "ply\nformat ascii 1.0\nelement face 2\nproperty list uchar int vertex_indices\n"
+      "element vertex 0\n" +
+          xyz + "end_header\n3 0 1 2\n",
+      "ends inside element 'face'");
+}
+
+TEST(PlyErrors, AFailedWriteKeepsThePreviousFile) {
+  const fs::path dir = scratch("failed_write");
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string path = (dir / "c.ply").string();
+  const auto small = random_cloud<float>(3, 1);
+  gmap::io::write_ply(path, small);
+  const auto big = random_cloud<float>(20000, 2);
+  {
+    gmap::test::FileSizeLimit limit(4096);  // the write fails as on a full disk
+    gmap::test::expect_error<gmap::runtime_error>([&] { gmap::io::write_ply(path, big); },
+                                                  "write_ply", "writing '" + path + "' failed");
+  }
+  EXPECT_EQ(gmap::io::read_ply<float>(path).points, small);
+  fs::create_directories(dir / "d.ply" / "inside");
+  gmap::test::expect_error<gmap::runtime_error>(
+      [&] { gmap::io::write_ply((dir / "d.ply").string(), small); }, "write_ply",
+      "cannot rename the temporary file onto '" + (dir / "d.ply").string() + "': ");
+  std::size_t files = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir)) ++files;
+  EXPECT_EQ(files, 2u);  // c.ply and the folder d.ply: no temporary left behind
+  gmap::test::expect_error<gmap::runtime_error>([&] { gmap::io::read_ply<float>(dir.string()); },
+                                                "read_ply", "is a folder, not a file");
+  fs::remove_all(dir);
 }

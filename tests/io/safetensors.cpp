@@ -16,6 +16,8 @@
 
 #include <unistd.h>
 
+#include "../error_check.hpp"
+#include "../file_size_limit.hpp"
 #include "gmap/io.hpp"
 
 namespace fs = std::filesystem;
@@ -303,7 +305,7 @@ TEST(SafetensorsErrors, FileErrorsNameTheFileAndTheProblem) {
     FAIL();
   } catch (const gmap::runtime_error& e) {
     EXPECT_EQ(std::string(e.what()).rfind(
-                  "[gmap] read_safetensors: " + missing.string() + ": cannot open", 0),
+                  "[gmap] read_safetensors: cannot open '" + missing.string() + "'", 0),
               0u)
         << e.what();
   }
@@ -445,4 +447,66 @@ TEST(SafetensorsDtype, Int64ExtremesCanBeWrittenBack) {
   const Bytes again = gmap::io::serialize_safetensors(m);
   // The data buffer is the last 16 bytes: INT64_MAX (saturated) and INT64_MIN, exactly.
   EXPECT_TRUE(std::equal(data.begin(), data.end(), again.end() - 16));
+}
+
+TEST(SafetensorsErrors, LimitsAndFailedWrites) {
+  // A header longer than the 100 MB limit is refused before it is parsed.
+  Bytes huge(8 + gmap::io::detail::max_header_bytes + 1, std::uint8_t(' '));
+  const std::uint64_t n = gmap::io::detail::max_header_bytes + 1;
+  for (int k = 0; k < 8; ++k) huge[std::size_t(k)] = std::uint8_t(n >> (8 * k));
+  gmap::test::expect_error<gmap::runtime_error>(
+      [&] { gmap::io::parse_safetensors(huge, nullptr, "big"); }, "parse_safetensors",
+      "big: header length 100000001 exceeds the limit of 100000000 bytes");
+  Bytes().swap(huge);
+  // A shape whose product overflows 64 bits.
+  gmap::test::expect_error<gmap::invalid_argument>(
+      [&] {
+        gmap::io::serialize_safetensors(
+            {{"w", Tensor{DType::F32, {std::int64_t(1) << 40, std::int64_t(1) << 40}, {}}}});
+      },
+      "serialize_safetensors", "tensor 'w': shape overflows");
+  // A write that fails (as on a full disk) or a rename onto a folder keeps what was there.
+  const fs::path dir = temp_dir();
+  const fs::path path = dir / "w.safetensors";
+  gmap::io::write_safetensors(path, {{"a", Tensor{DType::F32, {1}, {1.0}}}});
+  {
+    gmap::test::FileSizeLimit limit(4096);
+    gmap::test::expect_error<gmap::runtime_error>(
+        [&] {
+          gmap::io::write_safetensors(
+              path, {{"b", Tensor{DType::F32, {1 << 16}, std::vector<double>(1 << 16, 2.0)}}});
+        },
+        "write_safetensors", path.string() + ": writing the temporary file failed (disk full?)");
+  }
+  EXPECT_EQ(gmap::io::read_safetensors(path).count("a"), 1u);
+  fs::create_directories(dir / "d.safetensors" / "inside");
+  gmap::test::expect_error<gmap::runtime_error>(
+      [&] {
+        gmap::io::write_safetensors(dir / "d.safetensors", {{"a", Tensor{DType::F32, {1}, {1.0}}}});
+      },
+      "write_safetensors", (dir / "d.safetensors").string() + ": cannot rename '");
+  EXPECT_TRUE(fs::is_directory(dir / "d.safetensors" / "inside"));
+  std::size_t files = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir)) ++files;
+  EXPECT_EQ(files, 2u);  // no temporary left behind
+  gmap::test::expect_error<gmap::runtime_error>([&] { gmap::io::read_safetensors(dir); },
+                                                "read_safetensors", "is a folder, not a file");
+  fs::remove_all(dir);
+}
+
+TEST(Tensor, MatrixViewChecksRankAndCount) {
+  const Tensor ok{DType::F32, {2, 3, 1}, {1, 2, 3, 4, 5, 6}};
+  const auto m = ok.matrix<double>();
+  EXPECT_EQ(m.rows(), 2);
+  EXPECT_EQ(m(1, 2), 6.0);
+  gmap::test::expect_error<gmap::runtime_error>(
+      [&] {
+        Tensor{DType::F32, {1, 2, 3}, {1, 2, 3, 4, 5, 6}}.matrix<float>();
+      },
+      "Tensor::matrix", "a tensor of rank 3 cannot be viewed as a matrix");
+  gmap::test::expect_error<gmap::runtime_error>(
+      [&] {
+        Tensor{DType::F32, {2, 2}, {1, 2, 3}}.matrix<float>();
+      },
+      "Tensor::matrix", "holds 3 values but its shape needs 4");
 }

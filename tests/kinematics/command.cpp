@@ -7,6 +7,8 @@
 #include <limits>
 #include <string>
 
+#include "error_check.hpp"
+
 namespace {
 
 using gmap::Command;
@@ -192,6 +194,20 @@ TEST(Command, BadCommandsThrowQuotingTheTextAndTheForms) {
           << m;
       EXPECT_NE(m.find("accepted forms"), std::string::npos);
     }
+  }
+}
+
+// A JSON number that double cannot hold is refused as out of range (not read as ±inf), for every
+// key that takes a number.
+TEST(Command, JsonNumberBeyondDoubleRangeIsRefused) {
+  for (const char* text :
+       {R"({"target": 1e400})", R"({"delta": -1e400})", R"({"part": 1e400, "target": 0.5})"}) {
+    SCOPED_TRACE(text);
+    const std::string num =
+        std::string(text).find("-1e400") != std::string::npos ? "-1e400" : "1e400";
+    gmap::test::expect_error([&] { Command::parse(text); }, "Command::parse",
+                             std::string("cannot parse \"") + text + "\": JSON: the number " + num +
+                                 " is out of range; accepted forms");
   }
 }
 

@@ -8,6 +8,8 @@
 #include <limits>
 #include <random>
 
+#include "error_check.hpp"
+
 namespace {
 
 template <class T>
@@ -158,6 +160,23 @@ TYPED_TEST(JointTrajectoryTest, BadInputThrows) {
   // Dynamic-size input of the wrong length.
   const Eigen::Matrix<S, Eigen::Dynamic, 1> p4 = Eigen::Matrix<S, Eigen::Dynamic, 1>::Zero(4);
   EXPECT_THROW(gmap::prismatic_trajectory(p4, o, S(1), 4), gmap::invalid_argument);
+}
+
+// A dynamic-size axis must have exactly 3 entries, in the point and the pose forms.
+TYPED_TEST(JointTrajectoryTest, DynamicAxisOfAnotherSizeIsRefused) {
+  using S = TypeParam;
+  using gmap::test::expect_error;
+  using VX = Eigen::Matrix<S, Eigen::Dynamic, 1>;
+  const V3<S> p(S(1), S(0), S(0)), u = V3<S>::Zero();
+  const gmap::SE3<S> T;
+  for (Eigen::Index n : {0, 2, 4}) {
+    const VX o = VX::Ones(n);
+    const std::string what = "axis o has " + std::to_string(n) + " entries; pass 3";
+    expect_error([&] { gmap::prismatic_trajectory(p, o, S(1), 4); }, "prismatic_trajectory", what);
+    expect_error([&] { gmap::revolute_trajectory(p, o, u, S(1), 4); }, "revolute_trajectory", what);
+    expect_error([&] { gmap::prismatic_trajectory(T, o, S(1), 4); }, "prismatic_trajectory", what);
+    expect_error([&] { gmap::revolute_trajectory(T, o, u, S(1), 4); }, "revolute_trajectory", what);
+  }
 }
 
 TEST(JointTrajectory, OutputReuseDoesNotReallocate) {

@@ -121,4 +121,20 @@ TEST(Chamfer, BadInputGetsClearErrors) {
       "chamfer_distance_backward", "dP is 3x3");
 }
 
+TEST(Chamfer, NonFiniteInputIsRefused) {
+  const Md P = uniform(12, 3, 11), Q = uniform(6, 3, 12);
+  Md nan = P, inf = Q, g;
+  nan(2, 1) = std::nan("");
+  inf(0, 0) = -INFINITY;
+  expect_error([&] { loss::chamfer_distance(nan, 4, Q, 2); }, "chamfer_distance",
+               "P(2, 1) is nan; losses need finite inputs");
+  expect_error([&] { loss::chamfer_distance(P, 4, inf, 2); }, "chamfer_distance",
+               "Q(0, 0) is -inf; losses need finite inputs");
+  expect_error([&] { loss::chamfer_distance_backward(nan, 4, Q, 2, ChamferNorm::squared, 1.0, g); },
+               "chamfer_distance_backward", "P(2, 1) is nan");
+  expect_error(
+      [&] { loss::chamfer_distance_backward(P, 4, inf, 2, ChamferNorm::euclidean, 1.0, g); },
+      "chamfer_distance_backward", "Q(0, 0) is -inf");
+}
+
 }  // namespace

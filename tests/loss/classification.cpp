@@ -157,4 +157,34 @@ TEST(Classification, BadInputGetsClearErrors) {
                "binary_cross_entropy_with_logits", "at least one row");
 }
 
+// The checks the forward tests above do not reach: an empty batch for the BCE backward, logits
+// without classes, and every check of cross_entropy_backward (it shares the forward's checks
+// but reports under its own name) plus its gradient shape.
+TEST(Classification, EmptyInputsAndCrossEntropyBackwardErrors) {
+  Md dz;
+  expect_error(
+      [&] { loss::binary_cross_entropy_with_logits_backward(Md(0, 1), Md(0, 1), 1.0, dz); },
+      "binary_cross_entropy_with_logits_backward", "no logits; pass at least one row");
+  const Eigen::VectorXi y0 = Eigen::VectorXi::Zero(3);
+  expect_error([&] { loss::cross_entropy(Md(3, 0), y0); }, "cross_entropy",
+               "z has no columns; pass K ≥ 1 classes");
+  expect_error([&] { loss::cross_entropy_backward(Md(3, 0), y0, 1.0, dz); },
+               "cross_entropy_backward", "z has no columns; pass K ≥ 1 classes");
+  const Md z = uniform(3, 4, 15);
+  expect_error([&] { loss::cross_entropy_backward(z, Eigen::VectorXi::Zero(2), 1.0, dz); },
+               "cross_entropy_backward", "y has 2 labels for 3 rows of logits");
+  Eigen::VectorXi y(3);
+  y << 0, 4, 1;
+  expect_error([&] { loss::cross_entropy_backward(z, y, 1.0, dz); }, "cross_entropy_backward",
+               "y(1) = 4 but there are only 4 classes");
+  Md nan = z;
+  nan(2, 3) = std::nan("");
+  expect_error([&] { loss::cross_entropy_backward(nan, y0, 1.0, dz); }, "cross_entropy_backward",
+               "z(2, 3) is nan; losses need finite inputs");
+  Md wrong(3, 3);
+  expect_error([&] { loss::cross_entropy_backward(z, y0, 1.0, wrong); }, "cross_entropy_backward",
+               "dz is 3x3, expected 3x4; pass an empty matrix or one of the input's shape");
+  EXPECT_EQ(dz.size(), 0);  // every refusal came before the accumulator was touched
+}
+
 }  // namespace

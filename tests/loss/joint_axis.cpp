@@ -3,6 +3,7 @@
 // with Eigen::AngleAxis, every gradient against central differences in double, the degenerate
 // points, the composite eq. 13 against its terms, float against double and the errors.
 #include "gmap/loss/joint_axis.hpp"
+#include "gmap/loss/instance_offset.hpp"
 
 #include <Eigen/Geometry>
 #include <cmath>
@@ -224,6 +225,92 @@ TEST(JointAxis, BadInputGetsClearErrors) {
   t.type(3, 0) = 0;
   expect_error([&] { loss::joint_parameter_loss_backward(p, t, 1.0, g); },
                "axis_orientation_loss_backward", "dout is 2x3");
+}
+
+// Empty batches, and the checks of the backwards and of the state loss that
+// BadInputGetsClearErrors does not reach.
+TEST(JointAxis, EmptyBatchAndBackwardErrors) {
+  const Md none(0, 3), none1(0, 1);
+  Md g;
+  const std::string empty = "empty batch; pass at least one row";
+  expect_error([&] { loss::axis_position_loss(none, none, none); }, "axis_position_loss", empty);
+  expect_error([&] { loss::axis_position_loss_backward(none, none, none, 1.0, g); },
+               "axis_position_loss_backward", empty);
+  expect_error([&] { loss::axis_orientation_loss(none, none); }, "axis_orientation_loss", empty);
+  expect_error([&] { loss::axis_orientation_loss_backward(none, none, 1.0, g); },
+               "axis_orientation_loss_backward", empty);
+  expect_error([&] { loss::state_loss(none1, none1); }, "state_loss", empty);
+  expect_error([&] { loss::state_loss_backward(none1, none1, 1.0, g); }, "state_loss_backward",
+               empty);
+
+  const Md u = uniform(3, 3, 32), oh = uniform(3, 3, 33);
+  expect_error([&] { loss::axis_position_loss_backward(u, Md(2, 3), oh, 1.0, g); },
+               "axis_position_loss_backward", "u_hat is 2x3, expected 3x3");
+  expect_error([&] { loss::axis_position_loss_backward(u, u, Md(3, 2), 1.0, g); },
+               "axis_position_loss_backward", "o_hat is 3x2, expected 3x3");
+  Md inf = u;
+  inf(0, 1) = INFINITY;
+  expect_error([&] { loss::axis_position_loss_backward(inf, u, oh, 1.0, g); },
+               "axis_position_loss_backward", "u(0, 1) is inf; losses need finite inputs");
+  Md zero = oh;
+  zero.row(1).setZero();
+  // A zero direction in a later row is refused before any earlier row is accumulated.
+  Md g_zero = Md::Constant(3, 3, 0.5);
+  expect_error([&] { loss::axis_position_loss_backward(u, oh, zero, 1.0, g_zero); },
+               "axis_position_loss_backward", "o_hat row 1 has zero length");
+  expect_error([&] { loss::axis_orientation_loss_backward(oh, zero, 1.0, g_zero); },
+               "axis_orientation_loss_backward", "o_hat row 1 has zero length");
+  expect_error([&] { loss::axis_orientation_loss_backward(zero, oh, 1.0, g_zero); },
+               "axis_orientation_loss_backward", "o row 1 has zero length");
+  EXPECT_EQ(g_zero, Md::Constant(3, 3, 0.5));
+  Md du(2, 3);
+  expect_error([&] { loss::axis_position_loss_backward(u, oh, oh, 1.0, du); },
+               "axis_position_loss_backward", "du is 2x3, expected 3x3; pass an empty matrix");
+
+  const Md s = uniform(3, 1, 34, 0, 1);
+  expect_error([&] { loss::state_loss(Md(3, 2), s); }, "state_loss", "s is 3x2, expected 3x1");
+  expect_error([&] { loss::state_loss(s, Md(2, 1)); }, "state_loss", "s_hat is 2x1, expected 3x1");
+  Md nan = s;
+  nan(1, 0) = std::nan("");
+  expect_error([&] { loss::state_loss(nan, s); }, "state_loss",
+               "s(1, 0) is nan; losses need finite inputs");
+  expect_error([&] { loss::state_loss(s, nan); }, "state_loss", "s_hat(1, 0) is nan");
+  expect_error([&] { loss::state_loss_backward(Md(3, 2), s, 1.0, g); }, "state_loss_backward",
+               "s is 3x2, expected 3x1");
+  expect_error([&] { loss::state_loss_backward(s, Md(4, 1), 1.0, g); }, "state_loss_backward",
+               "s_hat is 4x1, expected 3x1");
+  expect_error([&] { loss::state_loss_backward(nan, s, 1.0, g); }, "state_loss_backward",
+               "s(1, 0) is nan; losses need finite inputs");
+  expect_error([&] { loss::state_loss_backward(s, nan, 1.0, g); }, "state_loss_backward",
+               "s_hat(1, 0) is nan");
+  Md ds(2, 1);
+  expect_error([&] { loss::state_loss_backward(s, s, 1.0, ds); }, "state_loss_backward",
+               "ds is 2x1, expected 3x1; pass an empty matrix");
+  EXPECT_EQ(g.size(), 0);  // every refusal came before the accumulator was touched
+}
+
+// instance_offset.hpp has no test file of its own; its L1 form and checks mirror state_loss's,
+// so its bad-input checks live here.
+TEST(JointAxis, InstanceOffsetLossBadInput) {
+  const Md off = uniform(4, 3, 35), mask = Md::Ones(4, 1);
+  Md g;
+  for (const bool backward : {false, true}) {
+    const std::string fn = backward ? "instance_offset_loss_backward" : "instance_offset_loss";
+    auto call = [&](const Md& o, const Md& t, const Md& m) {
+      if (backward)
+        loss::instance_offset_loss_backward(o, t, m, 1.0, g);
+      else
+        loss::instance_offset_loss(o, t, m);
+    };
+    expect_error([&] { call(Md(4, 2), off, mask); }, fn, "offset is 4x2, expected 4x3");
+    expect_error([&] { call(off, Md(3, 3), mask); }, fn, "target is 3x3, expected 4x3");
+    expect_error([&] { call(off, off, Md(4, 2)); }, fn, "mask is 4x2, expected 4x1");
+  }
+  Md d(2, 3);
+  expect_error([&] { loss::instance_offset_loss_backward(off, off, mask, 1.0, d); },
+               "instance_offset_loss_backward",
+               "doffset is 2x3, expected 4x3; pass an empty matrix or one of the input's shape");
+  EXPECT_EQ(g.size(), 0);
 }
 
 }  // namespace

@@ -157,4 +157,14 @@ TEST(MinOfN, BadInputGetsClearErrors) {
       "min_of_n_rotation_loss_backward", "dproposals is 5x9");
 }
 
+TEST(MinOfN, EmptyBatchIsRefused) {
+  const Md P(0, 9), R(0, 9), r(0, 1);
+  Md g;
+  expect_error([&] { loss::min_of_n_rotation_loss(P, R, r, 3); }, "min_of_n_rotation_loss",
+               "empty batch; pass at least one row");
+  expect_error(
+      [&] { loss::min_of_n_rotation_loss_backward(P, R, r, 3, RotationDistance::angle, 1.0, g); },
+      "min_of_n_rotation_loss_backward", "empty batch; pass at least one row");
+}
+
 }  // namespace

@@ -495,7 +495,12 @@ TYPED_TEST(JointErrorsTest, ErrorMessages) {
   expect_error([&] { m::joint_type_accuracy<S>(t3, bad); }, "joint_type_accuracy",
                "rho_true(1) = 2");
   const Eigen::MatrixXi mat = Eigen::MatrixXi::Zero(2, 2);
-  expect_error([&] { m::joint_type_accuracy<S>(mat, mat); }, "joint_type_accuracy", "#S vector");
+  expect_error([&] { m::joint_type_accuracy<S>(mat, mat); }, "joint_type_accuracy",
+               "rho_pred is 2x2; pass an #S vector");
+  // A matrix rho_true is refused even when rho_pred is a valid vector of the same size.
+  const Eigen::VectorXi t4 = Eigen::VectorXi::Zero(4);
+  expect_error([&] { m::joint_type_accuracy<S>(t4, mat); }, "joint_type_accuracy",
+               "rho_true is 2x2; pass an #S vector of joint types");
   EXPECT_THROW(m::axis_angle_error_deg(zero, x), std::invalid_argument);
 }
 

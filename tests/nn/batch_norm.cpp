@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include "error_check.hpp"
 #include "layer_check.hpp"
 
 namespace nn = gmap::nn;
@@ -70,7 +71,8 @@ TEST(BatchNorm1d, FoldIntoLinearMatchesEvaluationMode) {
   const Md yf = folded.forward(x, fc);
   EXPECT_TRUE(gmap::testing::allclose(yf, y, 64 * gmap::tol<double>::eps(), 0).ok);
   nn::BatchNorm1d<double> wrong(3);
-  EXPECT_THROW(nn::fold_batch_norm(lin, wrong), gmap::invalid_argument);
+  gmap::test::expect_error([&] { nn::fold_batch_norm(lin, wrong); }, "fold_batch_norm",
+                           "Linear has 4 outputs but BatchNorm1d has 3 channels");
 }
 
 TEST(BatchNorm1d, CpuMatchesReferenceAndFloatMatchesDouble) {
@@ -119,16 +121,33 @@ TEST(BatchNorm1d, LoadParametersAndErrors) {
     EXPECT_EQ(p[i].trainable, i < 2);
   }
   EXPECT_TRUE(p[4].shape.empty());
+  nbt.shape = {2};
   nbt.values = {1, 2};
   w["bn.num_batches_tracked"] = nbt;
-  EXPECT_THROW(bn.load(w, "bn."), gmap::runtime_error);
-  EXPECT_THROW(nn::BatchNorm1d<float>(0), gmap::invalid_argument);
-  EXPECT_THROW(nn::BatchNorm1d<float>(2, 1e-5, 1.5), gmap::invalid_argument);
+  using gmap::test::expect_error;
+  expect_error<gmap::runtime_error>(
+      [&] { bn.load(w, "bn."); }, "BatchNorm1d::load",
+      "tensor 'bn.num_batches_tracked' has shape (2,), expected () (one value)");
+  w["bn.num_batches_tracked"] = gmap::io::Tensor::from_matrix(Md::Zero(1, 1), {});
+  w["bn.running_mean"] = gmap::io::Tensor::from_matrix(Md::Zero(1, 3), {2});
+  expect_error<gmap::runtime_error>([&] { bn.load(w, "bn."); }, "BatchNorm1d::load",
+                                    "tensor 'bn.running_mean' holds 3 values but its shape "
+                                    "needs 2");
+  const std::string need = "need channels >= 1, eps > 0 and momentum in [0, 1]; got ";
+  expect_error([] { nn::BatchNorm1d<float>(0); }, "BatchNorm1d", need + "0, ");
+  expect_error([] { nn::BatchNorm1d<float>(2, 0.0); }, "BatchNorm1d", need + "2, 0, ");
+  expect_error([] { nn::BatchNorm1d<float>(2, 1e-5, 1.5); }, "BatchNorm1d", ", 1.5");
+  expect_error([] { nn::BatchNorm1d<float>(2, 1e-5, -0.5); }, "BatchNorm1d", ", -0.5");
   nn::BatchNorm1d<float>::Cache c;
   bn.train(true);
-  EXPECT_THROW(bn.forward(gmap::RowMatrix<float>::Zero(1, 2), c), gmap::invalid_argument);
-  EXPECT_THROW(bn.forward(gmap::RowMatrix<float>::Zero(3, 3), c), gmap::invalid_argument);
-  EXPECT_THROW(bn.backward(gmap::RowMatrix<float>::Zero(3, 2), c), gmap::invalid_argument);
+  expect_error([&] { bn.forward(gmap::RowMatrix<float>::Zero(1, 2), c); }, "BatchNorm1d::forward",
+               "training needs more than one row per channel, got 1; use eval mode "
+               "(train(false))");
+  expect_error([&] { bn.forward(gmap::RowMatrix<float>::Zero(3, 3), c); }, "BatchNorm1d::forward",
+               "input has 3 columns, expected 2");
+  expect_error([&] { bn.backward(gmap::RowMatrix<float>::Zero(3, 2), c); }, "BatchNorm1d::backward",
+               "dy is 3x2, expected 0x2; call forward with this cache "
+               "first");
 }
 
 // Evaluation with the batch's own statistics (model::Config::cloud_norm): the output and the
@@ -159,5 +178,6 @@ TEST(BatchNorm1d, EvalWithBatchStatisticsIsTrainingWithoutRunningUpdates) {
   EXPECT_GT((Md(b.forward(x, cb)) - ya).cwiseAbs().maxCoeff(), 1e-3);
   nn::BatchNorm1d<double>::Cache c1;
   b.eval_statistics(nn::NormStatistics::batch);
-  EXPECT_THROW(b.forward(Md::Zero(1, 4), c1), gmap::invalid_argument);  // one row has no variance
+  gmap::test::expect_error([&] { b.forward(Md::Zero(1, 4), c1); }, "BatchNorm1d::forward",
+                           "training needs more than one row per channel, got 1");  // eval too
 }

@@ -3,6 +3,7 @@
 
 #include <cmath>
 
+#include "error_check.hpp"
 #include "gmap/nn/dropout.hpp"
 #include "gmap/nn/gelu.hpp"
 #include "gmap/nn/relu.hpp"
@@ -38,7 +39,8 @@ TEST(ReLU, ForwardAndGradientCheck) {
   gmap::test_nn::expect_gradients_match(ref, x, fwd, 2);
   gmap::test_nn::expect_gradients_match(cpu, x, fwd, 2);
   EXPECT_TRUE(cpu.parameters().empty());
-  EXPECT_THROW(cpu.backward(Md::Zero(2, 2), c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { cpu.backward(Md::Zero(2, 2), c); }, "ReLU::backward",
+                           "dy is 2x2, expected 6x5");
 }
 
 TEST(GELU, ForwardMatchesErfFormulaInFloatAndDouble) {
@@ -70,6 +72,19 @@ TEST(GELU, GradientCheckAndBackendParity) {
                                      7);
 }
 
+TEST(GELU, BackwardChecksTheShapeOfDy) {
+  nn::GELU<double> gelu;
+  nn::GELU<double>::Cache c;
+  gmap::test::expect_error([&] { gelu.backward(Md::Zero(3, 2), c); }, "GELU::backward",
+                           "dy is 3x2, expected 0x0");  // before any forward
+  gelu.forward(random_matrix(3, 4, 5), c);
+  gmap::test::expect_error([&] { gelu.backward(Md::Zero(3, 2), c); }, "GELU::backward",
+                           "dy is 3x2, expected 3x4");
+  gmap::test::expect_error([&] { gelu.backward(Md::Zero(2, 4), c); }, "GELU::backward",
+                           "dy is 2x4, expected 3x4");
+  EXPECT_EQ(gelu.backward(Md::Zero(3, 4), c).cols(), 4);
+}
+
 TEST(Softmax, RowsSumToOneStableAndGradientCheck) {
   nn::Softmax<double> sm;
   nn::Softmax<double>::Cache c;
@@ -88,7 +103,13 @@ TEST(Softmax, RowsSumToOneStableAndGradientCheck) {
   nn::Softmax<double, Reference> ref;
   gmap::test_nn::expect_gradients_match(ref, random_matrix(4, 6, 9), fwd, 10);
   gmap::test_nn::expect_gradients_match(sm, random_matrix(4, 6, 9), fwd, 10);
-  EXPECT_THROW(sm.forward(Md(3, 0), c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { sm.forward(Md(3, 0), c); }, "Softmax::forward",
+                           "input has no columns");
+  sm.forward(random_matrix(4, 6, 9), c);
+  gmap::test::expect_error([&] { sm.backward(Md::Zero(4, 5), c); }, "Softmax::backward",
+                           "dy is 4x5, expected 4x6");
+  gmap::test::expect_error([&] { sm.backward(Md::Zero(3, 6), c); }, "Softmax::backward",
+                           "dy is 3x6, expected 4x6");
 }
 
 TEST(Dropout, EvalIsIdentityTrainIsSeededAndScaled) {
@@ -117,7 +138,10 @@ TEST(Dropout, EvalIsIdentityTrainIsSeededAndScaled) {
     return l.forward(xx, cc);
   };
   gmap::test_nn::expect_gradients_match(d, random_matrix(5, 6, 12), seeded, 13);
-  EXPECT_THROW(nn::Dropout<float>(1.0), gmap::invalid_argument);
-  EXPECT_THROW(nn::Dropout<float>(-0.1), gmap::invalid_argument);
-  EXPECT_THROW(d.backward(Md::Zero(1, 1), c), gmap::invalid_argument);
+  gmap::test::expect_error([] { nn::Dropout<float>(1.0); }, "Dropout",
+                           "p must be in [0, 1), got 1");
+  gmap::test::expect_error([] { nn::Dropout<float>(-0.1); }, "Dropout",
+                           "p must be in [0, 1), got -0.1");
+  gmap::test::expect_error([&] { d.backward(Md::Zero(1, 1), c); }, "Dropout::backward",
+                           "dy is 1x1, expected 40x50");
 }

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "error_check.hpp"
 #include "gmap/core/tolerance.hpp"
 
 namespace {
@@ -144,8 +145,11 @@ TYPED_TEST(InitTest, ParameterOverloadsUseThePyTorchFans) {
   gmap::nn::xavier_normal(pw, 1.0, 5);
   gmap::nn::xavier_normal(expected, 4, 6, 1.0, 5);
   EXPECT_EQ(w, expected);
-  EXPECT_THROW(gmap::nn::xavier_uniform(pb, 1.0, 5), gmap::invalid_argument);
-  EXPECT_THROW(gmap::nn::xavier_normal(pb, 1.0, 5), gmap::invalid_argument);
+  const std::string rank =
+      "fan in and fan out need a tensor of rank >= 2, got rank 1; pass fan_in and fan_out "
+      "explicitly";
+  gmap::test::expect_error([&] { gmap::nn::xavier_uniform(pb, 1.0, 5); }, "xavier_uniform", rank);
+  gmap::test::expect_error([&] { gmap::nn::xavier_normal(pb, 1.0, 5); }, "xavier_normal", rank);
   gmap::nn::trunc_normal(pb, 0, 0.02, -0.01, 0.01, 9);
   EXPECT_LE(b.cwiseAbs().maxCoeff(), Scalar(0.01));
 }
@@ -153,13 +157,26 @@ TYPED_TEST(InitTest, ParameterOverloadsUseThePyTorchFans) {
 TYPED_TEST(InitTest, RejectsBadArguments) {
   using Scalar = TypeParam;
   gmap::RowMatrix<Scalar> W(2, 2);
-  EXPECT_THROW(gmap::nn::trunc_normal(W, 0, 0, -2, 2, 1), gmap::invalid_argument);
-  EXPECT_THROW(gmap::nn::trunc_normal(W, 0, -1, -2, 2, 1), gmap::invalid_argument);
-  EXPECT_THROW(gmap::nn::trunc_normal(W, 0, 1, 2, 2, 1), gmap::invalid_argument);
-  EXPECT_THROW(gmap::nn::trunc_normal(W, NAN, 1, -2, 2, 1), gmap::invalid_argument);
-  EXPECT_THROW(gmap::nn::xavier_uniform(W, 0, 2, 1, 1), gmap::invalid_argument);
-  EXPECT_THROW(gmap::nn::xavier_uniform(W, 2, 2, -1, 1), gmap::invalid_argument);
-  EXPECT_THROW(gmap::nn::xavier_normal(W, 2, -2, 1, 1), gmap::invalid_argument);
+  using gmap::test::expect_error;
+  const std::string need = "need std > 0 and a < b, got mean=";
+  expect_error([&] { gmap::nn::trunc_normal(W, 0, 0, -2, 2, 1); }, "trunc_normal",
+               need + "0 std=0 a=-2 b=2");
+  expect_error([&] { gmap::nn::trunc_normal(W, 0, -1, -2, 2, 1); }, "trunc_normal",
+               need + "0 std=-1 a=-2 b=2");
+  expect_error([&] { gmap::nn::trunc_normal(W, 0, 1, 2, 2, 1); }, "trunc_normal",
+               need + "0 std=1 a=2 b=2");
+  expect_error([&] { gmap::nn::trunc_normal(W, NAN, 1, -2, 2, 1); }, "trunc_normal", need);
+  expect_error([&] { gmap::nn::trunc_normal(W, 0, INFINITY, -2, 2, 1); }, "trunc_normal", need);
+  expect_error([&] { gmap::nn::trunc_normal(W, 0, 1, NAN, 2, 1); }, "trunc_normal", need);
+  const std::string fans = "need fan_in, fan_out > 0 and gain >= 0, got fan_in=";
+  expect_error([&] { gmap::nn::xavier_uniform(W, 0, 2, 1, 1); }, "xavier_uniform",
+               fans + "0 fan_out=2 gain=1");
+  expect_error([&] { gmap::nn::xavier_uniform(W, 2, 2, -1, 1); }, "xavier_uniform",
+               fans + "2 fan_out=2 gain=-1");
+  expect_error([&] { gmap::nn::xavier_uniform(W, 2, 2, INFINITY, 1); }, "xavier_uniform",
+               fans + "2 fan_out=2 gain=inf");
+  expect_error([&] { gmap::nn::xavier_normal(W, 2, -2, 1, 1); }, "xavier_normal",
+               fans + "2 fan_out=-2 gain=1");
   try {
     gmap::nn::trunc_normal(W, 0, 1, 3, 1, 1);
     FAIL();

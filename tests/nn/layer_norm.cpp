@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include "error_check.hpp"
 #include "layer_check.hpp"
 
 namespace nn = gmap::nn;
@@ -112,9 +113,14 @@ TEST(LayerNorm, BackwardAddIsResidualPlusBackward) {
   EXPECT_TRUE(gmap::testing::allclose(ln.bias_grad(), dbeta, 0, 0).ok);
   EXPECT_EQ(c.dx.maxCoeff(), 7.0);
   EXPECT_EQ(c.dx.minCoeff(), 7.0);
-  EXPECT_THROW(ln.backward_add(dy, c, Md(37, 23), out), gmap::invalid_argument);
-  EXPECT_THROW(ln.backward_add(dy, c, out, out), gmap::invalid_argument);
-  EXPECT_THROW(ln.backward_add(Md(36, 24), c, r, out), gmap::invalid_argument);
+  gmap::test::expect_error([&] { ln.backward_add(dy, c, Md(37, 23), out); },
+                           "LayerNorm::backward_add",
+                           "residual is 37x23, expected 37x24 and another matrix than out");
+  gmap::test::expect_error([&] { ln.backward_add(dy, c, out, out); }, "LayerNorm::backward_add",
+                           "residual is 37x24, expected 37x24 and another matrix than out");
+  gmap::test::expect_error([&] { ln.backward_add(Md(36, 24), c, r, out); },
+                           "LayerNorm::backward_add",
+                           "dy is 36x24, expected 37x24; call forward with this cache first");
 }
 
 TEST(LayerNorm, LoadAndErrors) {
@@ -141,9 +147,18 @@ TEST(LayerNorm, LoadAndErrors) {
   ASSERT_EQ(p.size(), 2u);
   EXPECT_EQ(p[0].name, "norm.weight");
   EXPECT_EQ(p[1].name, "norm.bias");
-  EXPECT_THROW(nn::LayerNorm<float>(0), gmap::invalid_argument);
-  EXPECT_THROW(nn::LayerNorm<float>(3, 0.0), gmap::invalid_argument);
+  w["norm.weight"] = gmap::io::Tensor::from_matrix(Md::Constant(1, 2, 2.0), {3});
+  gmap::test::expect_error<gmap::runtime_error>([&] { ln.load(w, "norm."); }, "LayerNorm::load",
+                                                "tensor 'norm.weight' holds 2 values but its "
+                                                "shape needs 3");
+  using gmap::test::expect_error;
+  expect_error([] { nn::LayerNorm<float>(0); }, "LayerNorm",
+               "need channels >= 1 and eps > 0, got 0 and ");
+  expect_error([] { nn::LayerNorm<float>(3, 0.0); }, "LayerNorm",
+               "need channels >= 1 and eps > 0, got 3 and 0");
   nn::LayerNorm<float>::Cache c;
-  EXPECT_THROW(ln.forward(gmap::RowMatrix<float>::Zero(2, 4), c), gmap::invalid_argument);
-  EXPECT_THROW(ln.backward(gmap::RowMatrix<float>::Zero(2, 3), c), gmap::invalid_argument);
+  expect_error([&] { ln.forward(gmap::RowMatrix<float>::Zero(2, 4), c); }, "LayerNorm::forward",
+               "input has 4 columns, expected 3");
+  expect_error([&] { ln.backward(gmap::RowMatrix<float>::Zero(2, 3), c); }, "LayerNorm::backward",
+               "dy is 2x3, expected 0x3; call forward with this cache first");
 }

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include "error_check.hpp"
 #include "layer_check.hpp"
 
 namespace nn = gmap::nn;
@@ -104,18 +105,42 @@ TEST(Linear, LoadErrorsNameTheTensorAndShapes) {
     EXPECT_NE(m.find("(3, 2)"), std::string::npos) << m;
   }
   w["fc.weight"] = gmap::io::Tensor::from_matrix(Md::Zero(3, 2), {3, 2, 2});
-  EXPECT_THROW(lin.load(w, "fc."), gmap::runtime_error);
+  gmap::test::expect_error<gmap::runtime_error>(
+      [&] { lin.load(w, "fc."); }, "Linear::load",
+      "tensor 'fc.weight' has shape (3, 2, 2), expected (3, 2) or (O, I, 1)");
+  // A tensor whose shape is right but whose values are not prod(shape) (e.g. built by hand).
+  w["fc.weight"] = gmap::io::Tensor::from_matrix(Md::Zero(1, 5), {3, 2});
+  gmap::test::expect_error<gmap::runtime_error>(
+      [&] { lin.load(w, "fc."); }, "Linear::load",
+      "tensor 'fc.weight' holds 5 values but its shape needs 6");
+  w["fc.weight"] = gmap::io::Tensor::from_matrix(Md::Zero(3, 2), {3, 2});
+  w["fc.bias"] = gmap::io::Tensor::from_matrix(Md::Zero(1, 4), {3});
+  gmap::test::expect_error<gmap::runtime_error>(
+      [&] { lin.load(w, "fc."); }, "Linear::load",
+      "tensor 'fc.bias' holds 4 values but its shape needs 3");
 }
 
 TEST(Linear, BadArgumentsThrow) {
-  EXPECT_THROW(nn::Linear<float>(0, 3), gmap::invalid_argument);
-  EXPECT_THROW(nn::Linear<float>(2, -1), gmap::invalid_argument);
+  using gmap::test::expect_error;
+  using Mf = gmap::RowMatrix<float>;
+  expect_error([] { nn::Linear<float>(0, 3); }, "Linear", "sizes must be >= 1, got in=0 out=3");
+  expect_error([] { nn::Linear<float>(2, -1); }, "Linear", "sizes must be >= 1, got in=2 out=-1");
   nn::Linear<float> lin(2, 3);
   nn::Linear<float>::Cache c;
-  EXPECT_THROW(lin.forward(gmap::RowMatrix<float>::Zero(4, 3), c), gmap::invalid_argument);
-  EXPECT_THROW(lin.backward(gmap::RowMatrix<float>::Zero(4, 3), c), gmap::invalid_argument);
-  lin.forward(gmap::RowMatrix<float>::Zero(4, 2), c);
-  EXPECT_THROW(lin.backward(gmap::RowMatrix<float>::Zero(5, 3), c), gmap::invalid_argument);
+  expect_error([&] { lin.forward(Mf::Zero(4, 3), c); }, "Linear::forward",
+               "input has 3 columns, expected 2");
+  expect_error([&] { lin.backward(Mf::Zero(4, 3), c); }, "Linear::backward",
+               "dy is 4x3, expected 0x3; call forward with this cache first");
+  lin.forward(Mf::Zero(4, 2), c);
+  expect_error([&] { lin.backward(Mf::Zero(5, 3), c); }, "Linear::backward",
+               "dy is 5x3, expected 4x3");
+  expect_error([&] { lin.backward(Mf::Zero(4, 2), c); }, "Linear::backward",
+               "dy is 4x2, expected 4x3");
+  c.x = Mf::Zero(4, 5);  // forward_cached takes the input the caller placed in cache.x
+  expect_error([&] { lin.forward_cached(c); }, "Linear::forward_cached",
+               "cache.x has 5 columns, expected 2");
+  c.x = Mf::Ones(4, 2);
+  EXPECT_EQ(lin.forward_cached(c).rows(), 4);
 }
 
 TEST(Linear, SteadyStateReusesCacheBuffers) {

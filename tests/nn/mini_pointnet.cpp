@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include "error_check.hpp"
 #include "layer_check.hpp"
 
 namespace nn = gmap::nn;
@@ -105,7 +106,15 @@ TEST(MiniPointNet, PointMaeNamesLoadAndErrors) {
     EXPECT_NE(std::string(e.what()).find("encoder.second_conv.1.running_mean"), std::string::npos);
   }
   nn::MiniPointNet<float>::Cache c;
-  EXPECT_THROW(m.forward(gmap::RowMatrix<float>::Zero(10, 3), c, 3), gmap::invalid_argument);
-  EXPECT_THROW(m.forward(gmap::RowMatrix<float>::Zero(9, 2), c, 3), gmap::invalid_argument);
-  EXPECT_THROW(m.backward(gmap::RowMatrix<float>::Zero(3, 8), c), gmap::invalid_argument);
+  using gmap::test::expect_error;
+  using Mf = gmap::RowMatrix<float>;
+  expect_error([&] { m.forward(Mf::Zero(10, 3), c, 3); }, "MiniPointNet::forward",
+               "cannot split 10 rows into 3 equal groups; pass (G·K) rows with groups = G >= 1");
+  expect_error([&] { m.forward(Mf::Zero(9, 3), c, 0); }, "MiniPointNet::forward",
+               "cannot split 9 rows into 0 equal groups");
+  // Points that are not 3-D: the first conv (a Linear) names the width.
+  expect_error([&] { m.forward(Mf::Zero(9, 2), c, 3); }, "Linear::forward",
+               "input has 2 columns, expected 3");
+  expect_error([&] { m.backward(Mf::Zero(3, 8), c); }, "MiniPointNet::backward",
+               "call forward with this cache first");  // the failed forwards left no state
 }

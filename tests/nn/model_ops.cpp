@@ -2,7 +2,7 @@
 // Rotation6d, SegmentMean (eq. 9), BroadcastRows (eq. 6), DropPath and FeaturePropagation
 // (eq. 5). Each is checked against an independent naive computation, by central finite
 // differences (Reference and Cpu), float against double, for fresh (non-accumulating) input
-// gradients, and for every bad input throwing gmap::invalid_argument.
+// gradients, and for every bad input throwing gmap::invalid_argument with its message.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -12,6 +12,7 @@
 #include <span>
 #include <vector>
 
+#include "error_check.hpp"
 #include "gmap/geometry/feature_propagation.hpp"
 #include "gmap/geometry/knn.hpp"
 #include "gmap/nn/broadcast_rows.hpp"
@@ -112,11 +113,14 @@ TEST(Sigmoid, GradientCheckFloatDoubleAndErrors) {
   nn::Sigmoid<float, Cpu> f32;
   gmap::test_nn::expect_same_results(f32, cpu, x, fwd, fwd, kFloatTol, kFloatTol, 5);
   nn::Sigmoid<double>::Cache fresh;
-  EXPECT_THROW(cpu.backward(Md::Ones(6, 4), fresh), gmap::invalid_argument);
+  gmap::test::expect_error([&] { cpu.backward(Md::Ones(6, 4), fresh); }, "Sigmoid::backward",
+                           "dy is 6x4, expected 0x0; call forward with this cache first");
   nn::Sigmoid<double>::Cache c;
   cpu.forward(x, c);
-  EXPECT_THROW(cpu.backward(Md::Ones(6, 3), c), gmap::invalid_argument);
-  EXPECT_THROW(cpu.backward(Md::Ones(5, 4), c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { cpu.backward(Md::Ones(6, 3), c); }, "Sigmoid::backward",
+                           "dy is 6x3, expected 6x4");
+  gmap::test::expect_error([&] { cpu.backward(Md::Ones(5, 4), c); }, "Sigmoid::backward",
+                           "dy is 5x4, expected 6x4");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -165,12 +169,17 @@ TEST(L2Normalize, GradientCheckFloatDoubleAndErrors) {
   nn::L2Normalize<float, Cpu> f32;
   gmap::test_nn::expect_same_results(f32, cpu, x, fwd, fwd, kFloatTol, kFloatTol, 11);
   nn::L2Normalize<double>::Cache c;
-  EXPECT_THROW(cpu.backward(Md::Ones(6, 3), c), gmap::invalid_argument);  // before forward
-  EXPECT_THROW(cpu.forward(Md(4, 0), c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { cpu.backward(Md::Ones(6, 3), c); }, "L2Normalize::backward",
+                           "dy is 6x3, expected 0x0; call forward with this cache first");
+  gmap::test::expect_error([&] { cpu.forward(Md(4, 0), c); }, "L2Normalize::forward",
+                           "x has no columns; pass N × C rows with C ≥ 1");
   cpu.forward(x, c);
-  EXPECT_THROW(cpu.backward(Md::Ones(6, 2), c), gmap::invalid_argument);
-  EXPECT_THROW(nn::L2Normalize<double>(0.0), gmap::invalid_argument);
-  EXPECT_THROW(nn::L2Normalize<double>(-1.0), gmap::invalid_argument);
+  gmap::test::expect_error([&] { cpu.backward(Md::Ones(6, 2), c); }, "L2Normalize::backward",
+                           "dy is 6x2, expected 6x3");
+  gmap::test::expect_error([&] { nn::L2Normalize<double>(0.0); }, "L2Normalize",
+                           "epsilon must be > 0, got 0");
+  gmap::test::expect_error([&] { nn::L2Normalize<double>(-1.0); }, "L2Normalize",
+                           "epsilon must be > 0, got -1");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -270,12 +279,17 @@ TEST(Rotation6d, DegenerateInputsStayFinite) {
 TEST(Rotation6d, Errors) {
   nn::Rotation6d<double> rot;
   nn::Rotation6d<double>::Cache c;
-  EXPECT_THROW(rot.backward(Md::Ones(2, 9), c), gmap::invalid_argument);  // before forward
-  EXPECT_THROW(rot.forward(Md::Ones(2, 5), c), gmap::invalid_argument);
-  EXPECT_THROW(rot.forward(Md::Ones(2, 9), c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { rot.backward(Md::Ones(2, 9), c); }, "Rotation6d::backward",
+                           "dy is 2x9, expected 0x9; call forward with this cache first");
+  gmap::test::expect_error([&] { rot.forward(Md::Ones(2, 5), c); }, "Rotation6d::forward",
+                           "x has 5 columns; pass N × 6 rows [a1 | a2]");
+  gmap::test::expect_error([&] { rot.forward(Md::Ones(2, 9), c); }, "Rotation6d::forward",
+                           "x has 9 columns");
   rot.forward(random_matrix(2, 6, 19), c);
-  EXPECT_THROW(rot.backward(Md::Ones(2, 6), c), gmap::invalid_argument);
-  EXPECT_THROW(rot.backward(Md::Ones(3, 9), c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { rot.backward(Md::Ones(2, 6), c); }, "Rotation6d::backward",
+                           "dy is 2x6, expected 2x9");
+  gmap::test::expect_error([&] { rot.backward(Md::Ones(3, 9), c); }, "Rotation6d::backward",
+                           "dy is 3x9, expected 2x9");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -357,16 +371,25 @@ TEST(SegmentMean, GradientCheckFloatDoubleAndErrors) {
   gmap::test_nn::expect_same_results(f32, cpu, F, batched, batched, kFloatTol, kFloatTol, 28);
 
   nn::SegmentMean<double>::Cache c;
-  EXPECT_THROW(cpu.backward(Md::Ones(1, 6), c), gmap::invalid_argument);  // before forward
+  gmap::test::expect_error([&] { cpu.backward(Md::Ones(1, 6), c); }, "SegmentMean::backward",
+                           "dy is 1x6, expected 0x0; call forward with this cache first");
   const std::vector<int> short_labels = {1, 0, 1};
-  EXPECT_THROW(cpu.forward(F, short_labels, 1, c), gmap::invalid_argument);
-  EXPECT_THROW(cpu.forward(F, gamma, kappas, c, 3), gmap::invalid_argument);  // 3 ∤ 8
-  EXPECT_THROW(cpu.forward(F, gamma, kappas, c, 4), gmap::invalid_argument);  // 2 kappas, B = 4
-  EXPECT_THROW(cpu.forward(F, gamma, kappas, c, 0), gmap::invalid_argument);
-  EXPECT_THROW(cpu.forward(Md(0, 3), std::span<const int>(), 1, c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { cpu.forward(F, short_labels, 1, c); }, "SegmentMean::forward",
+                           "got 3 labels for 8 rows of F; pass one part label per point");
+  gmap::test::expect_error(
+      [&] { cpu.forward(F, gamma, kappas, c, 3); }, "SegmentMean::forward",
+      "cannot split 8 rows into 3 equal groups; pass (B·N) rows with batch = B >= 1");
+  gmap::test::expect_error([&] { cpu.forward(F, gamma, kappas, c, 4); }, "SegmentMean::forward",
+                           "got 2 parts kappa for batch 4; pass one kappa per group");
+  gmap::test::expect_error([&] { cpu.forward(F, gamma, kappas, c, 0); }, "SegmentMean::forward",
+                           "cannot split 8 rows into 0 equal groups");
+  gmap::test::expect_error([&] { cpu.forward(Md(0, 3), std::span<const int>(), 1, c); },
+                           "SegmentMean::forward", "F is 0x3; pass N × D features with N, D ≥ 1");
   cpu.forward(F, gamma, 1, c);
-  EXPECT_THROW(cpu.backward(Md::Ones(1, 3), c), gmap::invalid_argument);
-  EXPECT_THROW(cpu.backward(Md::Ones(2, 6), c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { cpu.backward(Md::Ones(1, 3), c); }, "SegmentMean::backward",
+                           "dy is 1x3, expected 1x6");
+  gmap::test::expect_error([&] { cpu.backward(Md::Ones(2, 6), c); }, "SegmentMean::backward",
+                           "dy is 2x6, expected 1x6");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -390,11 +413,15 @@ TEST(BroadcastRows, ForwardBackwardGradientCheckAndErrors) {
   nn::BroadcastRows<float, Cpu> f32;
   gmap::test_nn::expect_same_results(f32, bc, x, f, f, kFloatTol, kFloatTol, 33);
   nn::BroadcastRows<double>::Cache fresh;
-  EXPECT_THROW(bc.backward(Md::Ones(15, 4), fresh), gmap::invalid_argument);
-  EXPECT_THROW(bc.forward(x, 0, c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { bc.backward(Md::Ones(15, 4), fresh); }, "BroadcastRows::backward",
+                           "dy is 15x4, expected 0x0; call forward with this cache first");
+  gmap::test::expect_error([&] { bc.forward(x, 0, c); }, "BroadcastRows::forward",
+                           "rows_per_group is 0; pass N >= 1 rows per group");
   bc.forward(x, 5, c);
-  EXPECT_THROW(bc.backward(Md::Ones(14, 4), c), gmap::invalid_argument);
-  EXPECT_THROW(bc.backward(Md::Ones(15, 3), c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { bc.backward(Md::Ones(14, 4), c); }, "BroadcastRows::backward",
+                           "dy is 14x4, expected 15x4");
+  gmap::test::expect_error([&] { bc.backward(Md::Ones(15, 3), c); }, "BroadcastRows::backward",
+                           "dy is 15x3, expected 15x4");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -456,14 +483,20 @@ TEST(DropPath, GradientCheckFloatDoubleAndErrors) {
   nn::DropPath<float, Cpu> f32(0.4);
   f32.train(true);
   gmap::test_nn::expect_same_results(f32, cpu, x, f, f, kFloatTol, kFloatTol, 41);
-  EXPECT_THROW(nn::DropPath<double>(1.0), gmap::invalid_argument);
-  EXPECT_THROW(nn::DropPath<double>(-0.1), gmap::invalid_argument);
+  gmap::test::expect_error([&] { nn::DropPath<double>(1.0); }, "DropPath",
+                           "p must be in [0, 1), got 1");
+  gmap::test::expect_error([&] { nn::DropPath<double>(-0.1); }, "DropPath",
+                           "p must be in [0, 1), got -0.1");
   nn::DropPath<double>::Cache c;
-  EXPECT_THROW(cpu.backward(Md::Ones(10, 3), c), gmap::invalid_argument);  // before forward
-  EXPECT_THROW(cpu.forward(x, c, 3), gmap::invalid_argument);              // 3 ∤ 10
-  EXPECT_THROW(cpu.forward(x, c, 0), gmap::invalid_argument);
+  gmap::test::expect_error([&] { cpu.backward(Md::Ones(10, 3), c); }, "DropPath::backward",
+                           "dy is 10x3, expected 0x0; call forward with this cache first");
+  gmap::test::expect_error([&] { cpu.forward(x, c, 3); }, "DropPath::forward",
+                           "cannot split 10 rows into 3 equal groups");
+  gmap::test::expect_error([&] { cpu.forward(x, c, 0); }, "DropPath::forward",
+                           "cannot split 10 rows into 0 equal groups");
   cpu.forward(x, c, 5);
-  EXPECT_THROW(cpu.backward(Md::Ones(10, 2), c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { cpu.backward(Md::Ones(10, 2), c); }, "DropPath::backward",
+                           "dy is 10x2, expected 10x3");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -598,13 +631,26 @@ TEST(FeaturePropagation, ApplyToAndTransposeToIntoBlocks) {
   EXPECT_TRUE(gmap::testing::allclose(dx.rightCols(7), 2 * naive, tol, tol).ok);
   EXPECT_EQ(dx.leftCols(3), Md::Constant(S.rows(), 3, 1.0));
   // errors: mis-shaped destinations, before prepare
-  EXPECT_THROW(fp.apply_to(Fs, c, wide.leftCols(3), false), gmap::invalid_argument);
-  EXPECT_THROW(fp.apply_to(Fs.topRows(5), c, yw, false), gmap::invalid_argument);
-  EXPECT_THROW(fp.transpose_to(dy, c, dx.leftCols(3), false), gmap::invalid_argument);
-  EXPECT_THROW(fp.transpose_to(dy.topRows(4), c, dx.rightCols(7), false), gmap::invalid_argument);
+  gmap::test::expect_error([&] { fp.apply_to(Fs, c, wide.leftCols(3), false); },
+                           "FeaturePropagation::apply_to",
+                           "y is 25x3, expected 25x4; pass one row per prepared query");
+  gmap::test::expect_error([&] { fp.apply_to(Fs.topRows(5), c, yw, false); },
+                           "FeaturePropagation::apply_to",
+                           "Fs has 5 rows but 40 sources were prepared; call prepare(Q, S, K, "
+                           "cache) with this cache first");
+  gmap::test::expect_error([&] { fp.transpose_to(dy, c, dx.leftCols(3), false); },
+                           "FeaturePropagation::transpose_to",
+                           "dy is 25x7 and dx 40x3 for 25 queries and 40 sources; call prepare "
+                           "with this cache first and pass #Q × C and #S × C");
+  gmap::test::expect_error([&] { fp.transpose_to(dy.topRows(4), c, dx.rightCols(7), false); },
+                           "FeaturePropagation::transpose_to",
+                           "dy is 4x7 and dx 40x7 for 25 queries");
   nn::FeaturePropagation<double>::Cache empty;
-  EXPECT_THROW(fp.apply_to(Fs, empty, yw, false), gmap::invalid_argument);
-  EXPECT_THROW(fp.transpose_to(dy, empty, dx.rightCols(7), false), gmap::invalid_argument);
+  gmap::test::expect_error([&] { fp.apply_to(Fs, empty, yw, false); },
+                           "FeaturePropagation::apply_to",
+                           "Fs has 40 rows but 0 sources were prepared");
+  gmap::test::expect_error([&] { fp.transpose_to(dy, empty, dx.rightCols(7), false); },
+                           "FeaturePropagation::transpose_to", "for 0 queries and 0 sources");
 }
 
 TEST(FeaturePropagation, GradientCheckAndFloatDouble) {
@@ -660,21 +706,37 @@ TEST(FeaturePropagation, Errors) {
   const Md Fs = random_matrix(S.rows(), 3, 60);
   nn::FeaturePropagation<double> fp;
   nn::FeaturePropagation<double>::Cache c;
-  EXPECT_THROW(fp.apply(Fs, c), gmap::invalid_argument);                        // before prepare
-  EXPECT_THROW(fp.backward(Md::Ones(Q.rows(), 3), c), gmap::invalid_argument);  // before forward
-  EXPECT_THROW(fp.forward(Q, S, Fs, 0, c), gmap::invalid_argument);
-  EXPECT_THROW(fp.forward(Q, S, Fs, S.rows() + 1, c), gmap::invalid_argument);
-  EXPECT_THROW(fp.forward(Q.leftCols(2), S, Fs, 3, c), gmap::invalid_argument);
-  EXPECT_THROW(fp.forward(Q, S.leftCols(2), Fs, 3, c), gmap::invalid_argument);
-  EXPECT_THROW(fp.forward(Q, S, Fs.topRows(10), 3, c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { fp.apply(Fs, c); }, "FeaturePropagation::apply",
+                           "Fs has 40 rows but 0 sources were prepared");
+  gmap::test::expect_error(
+      [&] { fp.backward(Md::Ones(Q.rows(), 3), c); }, "FeaturePropagation::backward",
+      "dy is 25x3, expected 0x0; call forward (or prepare and apply) with this cache first");
+  gmap::test::expect_error(
+      [&] { fp.forward(Q, S, Fs, 0, c); }, "FeaturePropagation::prepare",
+      "K = 0 is outside [1, #S] with #S = 40; use 1 ≤ K ≤ #S (PointNet++ uses 3)");
+  gmap::test::expect_error([&] { fp.forward(Q, S, Fs, S.rows() + 1, c); },
+                           "FeaturePropagation::prepare", "K = 41 is outside [1, #S]");
+  gmap::test::expect_error([&] { fp.forward(Q.leftCols(2), S, Fs, 3, c); },
+                           "FeaturePropagation::prepare", "Q has 2 columns; pass #Q by 3 points");
+  gmap::test::expect_error([&] { fp.forward(Q, S.leftCols(2), Fs, 3, c); },
+                           "FeaturePropagation::prepare", "S has 2 columns; pass #S by 3 points");
+  gmap::test::expect_error(
+      [&] { fp.forward(Q, S, Fs.topRows(10), 3, c); }, "FeaturePropagation::forward",
+      "Fs has 10 rows but S has 40 points; pass one feature row per source point");
   Md Qnan = Q;
   Qnan(2, 1) = std::numeric_limits<double>::quiet_NaN();
-  EXPECT_THROW(fp.prepare(Qnan, S, 3, c), gmap::invalid_argument);
-  EXPECT_THROW(fp.prepare(Md(0, 3), S, 3, c), gmap::invalid_argument);
-  EXPECT_THROW(nn::FeaturePropagation<double>(0.0), gmap::invalid_argument);
+  gmap::test::expect_error([&] { fp.prepare(Qnan, S, 3, c); }, "FeaturePropagation::prepare",
+                           "Q row 2 has a NaN or infinite coordinate");
+  gmap::test::expect_error([&] { fp.prepare(Md(0, 3), S, 3, c); }, "FeaturePropagation::prepare",
+                           "Q is empty; pass at least one point");
+  gmap::test::expect_error([&] { nn::FeaturePropagation<double>(0.0); }, "FeaturePropagation",
+                           "epsilon must be > 0, got 0");
   fp.forward(Q, S, Fs, 3, c);
-  EXPECT_THROW(fp.apply(Fs.topRows(10), c), gmap::invalid_argument);
-  EXPECT_THROW(fp.backward(Md::Ones(Q.rows(), 2), c), gmap::invalid_argument);
-  EXPECT_THROW(fp.backward(Md::Ones(Q.rows() - 1, 3), c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { fp.apply(Fs.topRows(10), c); }, "FeaturePropagation::apply",
+                           "Fs has 10 rows but 40 sources were prepared");
+  gmap::test::expect_error([&] { fp.backward(Md::Ones(Q.rows(), 2), c); },
+                           "FeaturePropagation::backward", "dy is 25x2, expected 25x3");
+  gmap::test::expect_error([&] { fp.backward(Md::Ones(Q.rows() - 1, 3), c); },
+                           "FeaturePropagation::backward", "dy is 24x3, expected 25x3");
   EXPECT_TRUE(fp.parameters().empty());
 }

@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "error_check.hpp"
 #include "layer_check.hpp"
 
 namespace nn = gmap::nn;
@@ -105,9 +106,28 @@ TEST(MultiHeadAttention, ForwardCachedResidualIsResidualPlusForward) {
   EXPECT_TRUE(gmap::testing::allclose(out, expect, 4 * gmap::tol<float>::eps(), 0).ok);
   const Mf dx2 = mha.backward(dy, c2);
   EXPECT_TRUE(gmap::testing::allclose(dx2, dx1, 4 * gmap::tol<float>::eps(), 0).ok);
-  EXPECT_THROW(mha.forward_cached_residual(c2, 2, Mf(40, 31), out), gmap::invalid_argument);
-  EXPECT_THROW(mha.forward_cached_residual(c2, 2, out, out), gmap::invalid_argument);
-  EXPECT_THROW(mha.forward_cached_residual(c2, 3, r, out), gmap::invalid_argument);
+  using gmap::test::expect_error;
+  expect_error([&] { mha.forward_cached_residual(c2, 2, Mf(40, 31), out); },
+               "MultiHeadAttention::forward_cached_residual",
+               "residual is 40x31, expected 40x32 and another matrix than out");
+  expect_error([&] { mha.forward_cached_residual(c2, 2, out, out); },
+               "MultiHeadAttention::forward_cached_residual",
+               "residual is 40x32, expected 40x32 and another matrix than out");
+  expect_error([&] { mha.forward_cached_residual(c2, 3, r, out); },
+               "MultiHeadAttention::forward_cached_residual",
+               "cannot split 40 rows into 3 sequences");
+  expect_error([&] { mha.forward_cached(c2, 0); }, "MultiHeadAttention::forward_cached",
+               "cannot split 40 rows into 0 sequences");
+  // The input the caller placed in cache.qkv.x is checked as forward() checks x.
+  c2.qkv.x = Mf::Zero(40, 31);
+  expect_error([&] { mha.forward_cached(c2, 2); }, "MultiHeadAttention::forward_cached",
+               "cache.qkv.x has 31 columns, expected 32");
+  expect_error([&] { mha.forward_cached_residual(c2, 2, r, out); },
+               "MultiHeadAttention::forward_cached_residual",
+               "cache.qkv.x has 31 columns, expected 32");
+  c2.qkv.x = x;
+  EXPECT_TRUE(
+      gmap::testing::allclose(mha.forward_cached(c2, 2), y, 4 * gmap::tol<float>::eps(), 0).ok);
 }
 
 // Cache::keep_probabilities (the fused path stores P in the forward and the backward reuses it;
@@ -254,10 +274,24 @@ TEST(MultiHeadAttention, LoadNamesAndErrors) {
   } catch (const gmap::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("a.proj.bias"), std::string::npos) << e.what();
   }
-  EXPECT_THROW(nn::MultiHeadAttention<float>(6, 4), gmap::invalid_argument);
-  EXPECT_THROW(nn::MultiHeadAttention<float>(6, 0), gmap::invalid_argument);
+  using gmap::test::expect_error;
+  using Mf = gmap::RowMatrix<float>;
+  expect_error([] { nn::MultiHeadAttention<float>(6, 4); }, "MultiHeadAttention",
+               "dim 6 must be a positive multiple of heads 4");
+  expect_error([] { nn::MultiHeadAttention<float>(6, 0); }, "MultiHeadAttention",
+               "dim 6 must be a positive multiple of heads 0");
+  expect_error([] { nn::MultiHeadAttention<float>(0, 2); }, "MultiHeadAttention",
+               "dim 0 must be a positive multiple of heads 2");
   nn::MultiHeadAttention<float>::Cache c;
-  EXPECT_THROW(mha.forward(gmap::RowMatrix<float>::Zero(5, 4), c, 2), gmap::invalid_argument);
-  EXPECT_THROW(mha.forward(gmap::RowMatrix<float>::Zero(4, 3), c), gmap::invalid_argument);
-  EXPECT_THROW(mha.backward(gmap::RowMatrix<float>::Zero(4, 4), c), gmap::invalid_argument);
+  expect_error([&] { mha.forward(Mf::Zero(5, 4), c, 2); }, "MultiHeadAttention::forward",
+               "cannot split 5 rows into 2 sequences");
+  expect_error([&] { mha.forward(Mf::Zero(0, 4), c); }, "MultiHeadAttention::forward",
+               "cannot split 0 rows into 1 sequences");
+  expect_error([&] { mha.forward(Mf::Zero(4, 3), c); }, "MultiHeadAttention::forward",
+               "input has 3 columns, expected 4");
+  expect_error([&] { mha.backward(Mf::Zero(4, 4), c); }, "MultiHeadAttention::backward",
+               "dy is 4x4, expected 0x4; call forward with this cache first");
+  mha.forward(Mf::Zero(4, 4), c, 2);
+  expect_error([&] { mha.backward(Mf::Zero(4, 3), c); }, "MultiHeadAttention::backward",
+               "dy is 4x3, expected 4x4");
 }

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "error_check.hpp"
 #include "gmap/core/tolerance.hpp"
 
 // ---- allocation counter (to check that step() does not allocate) ----
@@ -252,17 +253,17 @@ TYPED_TEST(AdamWTest, StepDoesNotAllocate) {
 TYPED_TEST(AdamWTest, RejectsBadOptionsAndShapes) {
   using Scalar = TypeParam;
   auto blocks = make_blocks<Scalar>(1);
-  auto bad = [&](auto mutate) {
+  auto bad = [&](auto mutate, const std::string& why) {
     gmap::nn::AdamWOptions o;
     mutate(o);
-    EXPECT_THROW(gmap::nn::AdamW<Scalar>(views(blocks), o), gmap::invalid_argument);
+    gmap::test::expect_error([&] { gmap::nn::AdamW<Scalar>(views(blocks), o); }, "AdamW", why);
   };
-  bad([](auto& o) { o.lr = -1; });
-  bad([](auto& o) { o.lr = NAN; });
-  bad([](auto& o) { o.beta1 = 1.0; });
-  bad([](auto& o) { o.beta2 = -0.1; });
-  bad([](auto& o) { o.eps = -1e-8; });
-  bad([](auto& o) { o.weight_decay = -0.1; });
+  bad([](auto& o) { o.lr = -1; }, "lr = -1 must be finite and >= 0");
+  bad([](auto& o) { o.lr = NAN; }, "must be finite and >= 0");
+  bad([](auto& o) { o.beta1 = 1.0; }, "betas (1, 0.999) must lie in [0, 1)");
+  bad([](auto& o) { o.beta2 = -0.1; }, "betas (0.9, -0.1) must lie in [0, 1)");
+  bad([](auto& o) { o.eps = -1e-8; }, "eps = -1e-08 must be finite and >= 0");
+  bad([](auto& o) { o.weight_decay = -0.1; }, "weight_decay = -0.1 must be finite and >= 0");
   blocks[1].grad.resize(2, 2);
   try {
     gmap::nn::AdamW<Scalar> opt(views(blocks), {});
@@ -273,8 +274,11 @@ TYPED_TEST(AdamWTest, RejectsBadOptionsAndShapes) {
   }
   blocks = make_blocks<Scalar>(1);
   gmap::nn::AdamW<Scalar> opt(views(blocks), {});
-  EXPECT_THROW(opt.set_lr(-1), gmap::invalid_argument);
-  EXPECT_THROW(opt.set_steps(-1), gmap::invalid_argument);
+  gmap::test::expect_error([&] { opt.set_lr(-1); }, "AdamW::set_lr",
+                           "lr = -1 must be finite and >= 0");
+  gmap::test::expect_error([&] { opt.set_lr(INFINITY); }, "AdamW::set_lr",
+                           "lr = inf must be finite and >= 0");
+  gmap::test::expect_error([&] { opt.set_steps(-1); }, "AdamW::set_steps", "steps = -1 < 0");
   opt.set_lr(0.5);
   EXPECT_EQ(opt.lr(), 0.5);
   opt.set_steps(7);

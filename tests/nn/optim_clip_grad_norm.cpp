@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "error_check.hpp"
 #include "gmap/core/tolerance.hpp"
 
 template float gmap::nn::clip_grad_norm<float>(std::vector<gmap::nn::Parameter<float>>&, double,
@@ -99,9 +100,14 @@ TYPED_TEST(ClipGradNormTest, LeavesSmallGradientsAndBuffersAlone) {
 TYPED_TEST(ClipGradNormTest, ErrorPaths) {
   using Scalar = TypeParam;
   Blocks<Scalar> b(4, 1.0);
-  EXPECT_THROW(gmap::nn::clip_grad_norm(b.params, -1.0), gmap::invalid_argument);
-  EXPECT_THROW(gmap::nn::clip_grad_norm(b.params, 1.0, 0.5), gmap::invalid_argument);
-  EXPECT_THROW(gmap::nn::clip_grad_norm(b.params, 1.0, NAN), gmap::invalid_argument);
+  using gmap::test::expect_error;
+  expect_error([&] { gmap::nn::clip_grad_norm(b.params, -1.0); }, "clip_grad_norm",
+               "max_norm = -1 must be >= 0");
+  expect_error([&] { gmap::nn::clip_grad_norm(b.params, NAN); }, "clip_grad_norm", "must be >= 0");
+  expect_error([&] { gmap::nn::clip_grad_norm(b.params, 1.0, 0.5); }, "clip_grad_norm",
+               "norm_type = 0.5 must be >= 1 (or infinity for the max norm)");
+  expect_error([&] { gmap::nn::clip_grad_norm(b.params, 1.0, NAN); }, "clip_grad_norm",
+               "must be >= 1 (or infinity for the max norm)");
   b.grads[1](0, 3) = Scalar(NAN);
   const auto before = b.grads[0];
   try {

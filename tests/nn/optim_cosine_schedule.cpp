@@ -7,6 +7,7 @@
 #include <cmath>
 #include <string>
 
+#include "error_check.hpp"
 #include "gmap/core/tolerance.hpp"
 #include "gmap/nn/optim/adamw.hpp"
 
@@ -69,18 +70,20 @@ TEST(CosineSchedule, NoWarmUpAndApply) {
 }
 
 TEST(CosineSchedule, RejectsBadSettings) {
-  auto bad = [](auto mutate) {
+  auto bad = [](auto mutate, const std::string& why) {
     CosineScheduleOptions o = options(true);
     mutate(o);
-    EXPECT_THROW(CosineSchedule{o}, gmap::invalid_argument);
+    gmap::test::expect_error([&] { CosineSchedule{o}; }, "CosineSchedule", why);
   };
-  bad([](auto& o) { o.base_lr = -1; });
-  bad([](auto& o) { o.min_lr = NAN; });
-  bad([](auto& o) { o.min_lr = 1.0; });
-  bad([](auto& o) { o.warmup_start_lr = INFINITY; });
-  bad([](auto& o) { o.total_steps = 0; });
-  bad([](auto& o) { o.warmup_steps = -1; });
-  bad([](auto& o) { o.warmup_steps = 111; });
+  const std::string rates = "learning rates must be finite and >= 0";
+  bad([](auto& o) { o.base_lr = -1; }, rates);
+  bad([](auto& o) { o.min_lr = NAN; }, rates);
+  bad([](auto& o) { o.min_lr = 1.0; }, "min_lr = 1 exceeds base_lr = 0.001");
+  bad([](auto& o) { o.warmup_start_lr = INFINITY; }, rates);
+  bad([](auto& o) { o.total_steps = 0; }, "total_steps = 0 must be >= 1");
+  bad([](auto& o) { o.warmup_steps = -1; }, "warmup_steps = -1 must lie in [0, total_steps = 110]");
+  bad([](auto& o) { o.warmup_steps = 111; },
+      "warmup_steps = 111 must lie in [0, total_steps = 110]");
   CosineSchedule s(options(true));
   try {
     s(-1);

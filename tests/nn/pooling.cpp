@@ -3,6 +3,7 @@
 
 #include <random>
 
+#include "error_check.hpp"
 #include "gmap/nn/concat.hpp"
 #include "gmap/nn/gather.hpp"
 #include "gmap/nn/max_pool.hpp"
@@ -48,9 +49,15 @@ TEST(MaxPool, GroupsForwardArgmaxAndGradientCheck) {
   Md tie = Md::Ones(3, 1);
   pool.forward(tie, c);
   EXPECT_EQ(c.argmax(0, 0), 0);  // ties go to the first row, as torch.max
-  EXPECT_THROW(pool.forward(x, c, 5), gmap::invalid_argument);
-  EXPECT_THROW(pool.forward(x, c, 0), gmap::invalid_argument);
-  EXPECT_THROW(pool.backward(Md::Zero(2, 2), c), gmap::invalid_argument);
+  using gmap::test::expect_error;
+  expect_error([&] { pool.forward(x, c, 5); }, "MaxPool::forward",
+               "cannot split 12 rows into 5 equal groups; pass (G·K) rows with groups = G >= 1");
+  expect_error([&] { pool.forward(x, c, 0); }, "MaxPool::forward",
+               "cannot split 12 rows into 0 equal groups");
+  expect_error([&] { pool.forward(x, c, 13); }, "MaxPool::forward",
+               "cannot split 12 rows into 13 equal groups");
+  expect_error([&] { pool.backward(Md::Zero(2, 2), c); }, "MaxPool::backward",
+               "dy is 2x2, expected 1x1");
 }
 
 // Plain row-major storage (a matrix, a block of a wider one) takes a vectorised path; an
@@ -94,8 +101,10 @@ TEST(MeanPool, GroupsForwardAndGradientCheck) {
                   4 * gmap::tol<double>::eps());
   auto f = [](auto& l, const auto& xx, auto& cc) -> const auto& { return l.forward(xx, cc, 4); };
   gmap::test_nn::expect_gradients_match(pool, x, f, 4);
-  EXPECT_THROW(pool.forward(x, c, 5), gmap::invalid_argument);
-  EXPECT_THROW(pool.backward(Md::Zero(3, 5), c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { pool.forward(x, c, 5); }, "MeanPool::forward",
+                           "cannot split 12 rows into 5 equal groups");
+  gmap::test::expect_error([&] { pool.backward(Md::Zero(3, 5), c); }, "MeanPool::backward",
+                           "dy is 3x5, expected 4x5");
 }
 
 TEST(Concat, ForwardAndSplitBackward) {
@@ -109,8 +118,10 @@ TEST(Concat, ForwardAndSplitBackward) {
   const Md da = cat.backward(dy, c);
   EXPECT_EQ(da, dy.leftCols(2));
   EXPECT_EQ(c.db, dy.rightCols(3));
-  EXPECT_THROW(cat.forward(a, random_matrix(3, 3, 8), c), gmap::invalid_argument);
-  EXPECT_THROW(cat.backward(Md::Zero(4, 4), c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { cat.forward(a, random_matrix(3, 3, 8), c); }, "Concat::forward",
+                           "row counts differ: 4 vs 3");
+  gmap::test::expect_error([&] { cat.backward(Md::Zero(4, 4), c); }, "Concat::backward",
+                           "dy is 4x4, expected 4x5");
 }
 
 TEST(Gather, RepeatedIndicesScatterAddAndGradientCheck) {
@@ -127,9 +138,11 @@ TEST(Gather, RepeatedIndicesScatterAddAndGradientCheck) {
   EXPECT_EQ(dx(4, 0), 2.0);
   EXPECT_EQ(dx(1, 0), 0.0);
   const std::vector<int> bad = {0, 5};
-  EXPECT_THROW(gather.forward(x, bad, c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { gather.forward(x, bad, c); }, "Gather::forward",
+                           "index 5 at position 1 is outside [0, 5)");
   const std::vector<int> neg = {-1};
-  EXPECT_THROW(gather.forward(x, neg, c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { gather.forward(x, neg, c); }, "Gather::forward",
+                           "index -1 at position 0 is outside [0, 5)");
 }
 
 TEST(Gather, IndexMatrixIsFlattenedRowMajor) {
@@ -157,9 +170,12 @@ TEST(Gather, IndexMatrixIsFlattenedRowMajor) {
   EXPECT_EQ(dx, gather.backward(Md::Ones(6, 3), c));  // fresh, not accumulated
   gmap::IndexMatrix bad = idx;
   bad(2, 1) = 6;
-  EXPECT_THROW(gather.forward(x, bad, c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { gather.forward(x, bad, c); }, "Gather::forward",
+                           "index 6 at position 5 is outside [0, 6)");
   bad(2, 1) = -1;
-  EXPECT_THROW(gather.forward(x, bad, c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { gather.forward(x, bad, c); }, "Gather::forward",
+                           "index -1 at position 5");
   gather.forward(x, idx, c);
-  EXPECT_THROW(gather.backward(Md::Ones(5, 3), c), gmap::invalid_argument);
+  gmap::test::expect_error([&] { gather.backward(Md::Ones(5, 3), c); }, "Gather::backward",
+                           "dy is 5x3, expected 6x3");
 }

@@ -11,6 +11,7 @@
 
 #include <unistd.h>
 
+#include "error_check.hpp"
 #include "gmap/io/safetensors.hpp"
 
 // Compile every public template for both scalars (STYLE R10).
@@ -162,12 +163,19 @@ TYPED_TEST(StateDictTest, InvalidParameterSets) {
   Model<Scalar> a(7);
   auto p = a.parameters();
   p[1].name = p[0].name;
-  EXPECT_THROW(gmap::nn::load_state_dict(p, {}), gmap::invalid_argument);
-  EXPECT_THROW(gmap::nn::state_dict(p), gmap::invalid_argument);
+  using gmap::test::expect_error;
+  const std::string twice =
+      "two parameters are named 'blocks.0.attn.qkv.weight'; names must be unique";
+  expect_error([&] { gmap::nn::load_state_dict(p, {}); }, "load_state_dict", twice);
+  expect_error([&] { gmap::nn::state_dict(p); }, "state_dict", twice);
+  expect_error([&] { gmap::nn::state_dict(p, gmap::io::DType::F32, "m."); }, "state_dict",
+               "two parameters are named 'm.blocks.0.attn.qkv.weight'");
   p = a.parameters();
   p[2].shape = {4, 4, 1};
-  EXPECT_THROW(gmap::nn::load_state_dict(p, {}), gmap::invalid_argument);
-  EXPECT_THROW(gmap::nn::state_dict(p), gmap::invalid_argument);
+  const std::string count =
+      "parameter 'encoder.conv.weight' holds 12 values but its shape needs 16";
+  expect_error([&] { gmap::nn::load_state_dict(p, {}); }, "load_state_dict", count);
+  expect_error([&] { gmap::nn::state_dict(p); }, "state_dict", count);
 }
 
 }  // namespace

@@ -11,6 +11,8 @@
 
 #include <unistd.h>
 
+#include "error_check.hpp"
+
 // Compile every public template for both scalars (STYLE R10).
 template void gmap::nn::save_training_state<float>(const std::filesystem::path&,
                                                    const std::vector<gmap::nn::Parameter<float>>&,
@@ -108,8 +110,21 @@ TYPED_TEST(TrainingStateTest, BadFilesAreRejectedAndLeaveTheStateAlone) {
   a.gradients(0);
   opt.step();
   const fs::path path = temp_file("gmap_training_state_bad");
-  EXPECT_THROW(gmap::nn::save_training_state(path, pa, opt, {{"gmap.step", "1"}}),
-               gmap::invalid_argument);
+  fs::remove(path);
+  gmap::test::expect_error(
+      [&] {
+        gmap::nn::save_training_state(path, pa, opt, {{"gmap.step", "1"}});
+      },
+      "save_training_state", "metadata key 'gmap.step' is reserved (prefix \"gmap.\"); rename it");
+  // Two optimizer parameters of one name would write their moments under one tensor name.
+  auto dup = pa;
+  dup[1].name = dup[0].name;
+  gmap::nn::AdamW<Scalar> opt_dup(dup, {});
+  gmap::test::expect_error([&] { gmap::nn::save_training_state(path, pa, opt_dup); },
+                           "save_training_state",
+                           "two optimizer parameters map to 'optimizer.exp_avg.fc.weight'; "
+                           "parameter names must be unique");
+  EXPECT_FALSE(fs::exists(path));  // refused before anything is written
   gmap::nn::save_training_state(path, pa, opt);
 
   auto expect_error = [&](const gmap::io::TensorMap& map, const Metadata& meta,
@@ -177,7 +192,9 @@ TYPED_TEST(TrainingStateTest, BadFilesAreRejectedAndLeaveTheStateAlone) {
   fs::remove(path);
   Model<Scalar> b;
   auto pb = b.parameters();
-  EXPECT_THROW(gmap::nn::load_training_state(path, pb, opt), gmap::runtime_error);  // no file
+  gmap::test::expect_error<gmap::runtime_error>(  // no file: the reader names it
+      [&] { gmap::nn::load_training_state(path, pb, opt); }, "read_safetensors",
+      "cannot open '" + path.string() + "'; check the path");
 }
 
 }  // namespace

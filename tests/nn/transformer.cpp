@@ -4,6 +4,7 @@
 #include <array>
 #include <string>
 
+#include "error_check.hpp"
 #include "gmap/nn/mlp.hpp"
 #include "gmap/nn/transformer_block.hpp"
 #include "gmap/nn/transformer_encoder.hpp"
@@ -104,8 +105,27 @@ TEST(Mlp, ForwardCachedResidualIsResidualPlusForward) {
   const auto g2 = grads();
   for (std::size_t i = 0; i < g1.size(); ++i)
     EXPECT_TRUE(gmap::testing::allclose(g2[i], g1[i], 8 * gmap::tol<float>::eps(), 0).ok) << i;
-  EXPECT_THROW(mlp.forward_cached_residual(c2, Mf(49, 24), out), gmap::invalid_argument);
-  EXPECT_THROW(mlp.forward_cached_residual(c2, out, out), gmap::invalid_argument);
+  using gmap::test::expect_error;
+  expect_error([&] { mlp.forward_cached_residual(c2, Mf(49, 24), out); },
+               "Mlp::forward_cached_residual",
+               "residual is 49x24, expected 50x24 and another matrix than out");
+  expect_error([&] { mlp.forward_cached_residual(c2, out, out); }, "Mlp::forward_cached_residual",
+               "residual is 50x24, expected 50x24 and another matrix than out");
+  // An input of another width: where fc1 + GELU is one fused store (the native build), Mlp
+  // checks it itself; elsewhere fc1's forward_cached does.
+  nn::Mlp<float>::Cache c3;
+  for (int form = 0; form < 3; ++form) {
+    auto call = [&] {
+      if (form == 0) mlp.forward(Mf::Zero(3, 5), c3);
+      c3.fc1.x = Mf::Zero(3, 5);
+      if (form == 1) mlp.forward_cached(c3);
+      if (form == 2) mlp.forward_cached_residual(c3, Mf::Zero(3, 24), out);
+    };
+    if constexpr (gmap::detail::fused_epilogue<Cpu, float>)
+      expect_error(call, "Mlp::forward", "input has 5 columns, expected 24");
+    else
+      expect_error(call, "Linear::forward_cached", "cache.x has 5 columns, expected 24");
+  }
 }
 
 TEST(TransformerBlock, ContractAndPreNormForward) {
@@ -243,11 +263,33 @@ TEST(TransformerEncoder, NamesLoadAndErrors) {
     EXPECT_NE(std::string(e.what()).find("enc.blocks.2.mlp.fc2.bias"), std::string::npos)
         << e.what();
   }
-  EXPECT_THROW(nn::TransformerEncoder<float>(0, 8, 2), gmap::invalid_argument);
-  EXPECT_THROW(nn::TransformerBlock<float>(8, 2, 0.0), gmap::invalid_argument);
+  using gmap::test::expect_error;
+  using Mf = gmap::RowMatrix<float>;
+  expect_error([] { nn::TransformerEncoder<float>(0, 8, 2); }, "TransformerEncoder",
+               "depth must be >= 1, got 0");
+  expect_error([] { nn::TransformerBlock<float>(8, 2, 0.0); }, "TransformerBlock",
+               "mlp_ratio must give a hidden width >= 1, got 0");
   nn::TransformerEncoder<float>::Cache c;
-  EXPECT_THROW(enc.backward(gmap::RowMatrix<float>::Zero(2, 8), c), gmap::invalid_argument);
-  EXPECT_THROW(
-      enc.forward(gmap::RowMatrix<float>::Zero(2, 8), gmap::RowMatrix<float>::Zero(3, 8), c),
-      gmap::invalid_argument);
+  expect_error([&] { enc.backward(Mf::Zero(2, 8), c); }, "TransformerEncoder::backward",
+               "call forward with this cache first");
+  expect_error([&] { enc.forward(Mf::Zero(2, 8), Mf::Zero(3, 8), c); },
+               "TransformerEncoder::forward", "pos is 3x8, expected the shape of x 2x8");
+  expect_error([&] { enc.forward(Mf::Zero(2, 8), Mf::Zero(2, 7), c); },
+               "TransformerEncoder::forward", "pos is 2x7, expected the shape of x 2x8");
+}
+
+TEST(TransformerBlock, BackwardChecksDyAndCallOrder) {
+  using gmap::test::expect_error;
+  using Mf = gmap::RowMatrix<float>;
+  nn::TransformerBlock<float> block(8, 2);
+  gmap::test_nn::randomize(block, 41);
+  nn::TransformerBlock<float>::Cache c;
+  expect_error([&] { block.backward(Mf::Zero(6, 8), c); }, "TransformerBlock::backward",
+               "dy is 6x8, expected 0x0; call forward with this cache first");
+  block.forward(random_matrix<float>(6, 8, 42), c, 2);
+  expect_error([&] { block.backward(Mf::Zero(6, 7), c); }, "TransformerBlock::backward",
+               "dy is 6x7, expected 6x8");
+  expect_error([&] { block.backward(Mf::Zero(5, 8), c); }, "TransformerBlock::backward",
+               "dy is 5x8, expected 6x8");
+  EXPECT_EQ(block.backward(Mf::Ones(6, 8), c).rows(), 6);
 }

@@ -98,6 +98,13 @@ TEST(GmapAffordance, ProposesRotationsAndScoresThem) {
   seg.features.resize(0, 0);
   gmap::test::expect_error([&] { afford.prepare(cloud, seg, joint, 1, gmap::ContactMode::pull); },
                            "GmapAffordance::prepare", "features");
+  // The constructor refuses a null network and fewer than one proposal per point.
+  const std::string need = "need a network and proposals >= 1";
+  gmap::test::expect_error([&] { gmap::GmapAffordance<float>(nullptr, 5); }, "GmapAffordance",
+                           need);
+  gmap::test::expect_error([&] { gmap::GmapAffordance<float>(net, 0); }, "GmapAffordance", need);
+  gmap::test::expect_error([&] { gmap::GmapAffordance<float>(net, -3); }, "GmapAffordance", need);
+  EXPECT_NO_THROW(gmap::GmapAffordance<float>(net, 1));
 }
 
 TEST(GmapPipeline, RunsEndToEndWithRandomNetworks) {

@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include "error_check.hpp"
 
 namespace {
@@ -162,6 +164,30 @@ TYPED_TEST(InteractionOutcomeTest, BadInputIsAClearError) {
   gmap::test::expect_error(
       [&] { (void)oracle.outcome(V(S(0.45), S(0.4), S(0)), facing<S>(), S(1.5)); },
       "plan_articulation", "s_target");
+  const S nan = std::numeric_limits<S>::quiet_NaN(), inf = std::numeric_limits<S>::infinity();
+  for (const V& p : {V(nan, S(0.4), S(0)), V(S(0.45), inf, S(0)), V(S(0.45), S(0.4), -inf)})
+    gmap::test::expect_error([&] { (void)oracle.outcome(p, facing<S>(), S(0.5)); },
+                             "InteractionOracle::outcome", "the contact point is not finite");
+  // Options out of range, each alone (NaN included), are refused by the constructor.
+  const std::string bad_options =
+      "options need max_approach_angle ≥ 0, min_lever_fraction ≥ 0 and normal_neighbours ≥ 3";
+  for (int k = 0; k < 5; ++k) {
+    auto o = options<S>();
+    if (k == 0) o.max_approach_angle = S(-0.1);
+    if (k == 1) o.max_approach_angle = nan;
+    if (k == 2) o.min_lever_fraction = S(-0.1);
+    if (k == 3) o.min_lever_fraction = nan;
+    if (k == 4) o.normal_neighbours = 2;
+    SCOPED_TRACE(k);
+    gmap::test::expect_error(
+        [&] { gmap::InteractionOracle<S>(scene.cloud, scene.labels, 1, door<S>(), o); },
+        "InteractionOracle", bad_options);
+  }
+  auto edge = options<S>();
+  edge.max_approach_angle = S(0);
+  edge.min_lever_fraction = S(0);
+  edge.normal_neighbours = 3;
+  EXPECT_NO_THROW(gmap::InteractionOracle<S>(scene.cloud, scene.labels, 1, door<S>(), edge));
 }
 
 }  // namespace

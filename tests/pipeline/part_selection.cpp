@@ -7,6 +7,8 @@
 
 #include <random>
 
+#include "error_check.hpp"
+
 namespace {
 
 template <class T>
@@ -152,6 +154,14 @@ TEST(PartSelection, ErrorsSayWhatToDo) {
   bad = Scene<double>();
   bad.perception.part_label[3] = 9;
   EXPECT_THROW(pick("open the door", bad), gmap::invalid_argument);
+  // The cloud must be #P by 3 (a dynamic-width matrix with 2 or 4 columns is refused).
+  const Scene<double> good;
+  const auto cmd = gmap::Command::parse("open the door");
+  for (Eigen::Index c : {2, 4}) {
+    const Eigen::MatrixXd wide = Eigen::MatrixXd::Zero(good.cloud.rows(), c);
+    gmap::test::expect_error([&] { gmap::select_part(wide, good.perception, cmd); }, "select_part",
+                             "cloud has " + std::to_string(c) + " columns; pass #P by 3");
+  }
 }
 
 }  // namespace

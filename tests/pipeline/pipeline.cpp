@@ -507,6 +507,26 @@ TEST(PipelineTest, BadInputGetsClearErrors) {
   gmap::test::expect_error<gmap::runtime_error>(
       [&] { p5.run(w.cloud, gmap::Command::parse("open part 1")); }, "Pipeline::run",
       "has 2 points");
+  // Options out of range, each alone, are refused before the perception runs.
+  const std::string bad_options =
+      "options need max_candidates ≥ 1, candidate_fraction in (0, 1] and normal_neighbours ≥ 3";
+  for (int k = 0; k < 5; ++k) {
+    gmap::Pipeline<double, FixedPerception<double>> p6(FixedPerception<double>{w.truth});
+    auto& o = p6.options();
+    if (k == 0) o.max_candidates = 0;
+    if (k == 1) o.candidate_fraction = 0;
+    if (k == 2) o.candidate_fraction = 1.5;
+    if (k == 3) o.candidate_fraction = std::nan("");
+    if (k == 4) o.normal_neighbours = 2;
+    SCOPED_TRACE(k);
+    expect_error([&] { p6.run(w.cloud, cmd); }, bad_options);
+  }
+  // The closed ends of the ranges are accepted.
+  gmap::Pipeline<double, FixedPerception<double>> p7(FixedPerception<double>{w.truth});
+  p7.options().max_candidates = 1;
+  p7.options().candidate_fraction = 1;
+  p7.options().normal_neighbours = 3;
+  EXPECT_NO_THROW(p7.run(w.cloud, cmd));
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 #include <random>
 #include <string>
 
+#include "error_check.hpp"
 #include "scene/object_fixtures.hpp"
 
 template <class T>
@@ -123,6 +124,30 @@ TYPED_TEST(JointGroundTruthTest, ErrorPaths) {
   s2.setZero();
   EXPECT_NE(error_of([&] { joint_positions_from_states(o, s2); }).find("2 states for 4 joints"),
             std::string::npos);
+}
+
+// A joint whose parent or child is not a link index is refused by name, by the single-joint
+// form and by the all-joints form (which used to read links[child] before the check).
+TYPED_TEST(JointGroundTruthTest, InvalidLinkIndicesAreRefused) {
+  using S = TypeParam;
+  using namespace gmap::scene;
+  const auto o = gmap_test::cabinet<S>();
+  const auto T = forward_kinematics(o, rest_state(o));
+  const auto I = Eigen::Transform<S, 3, Eigen::Isometry>::Identity();
+  const Eigen::Matrix<S, Eigen::Dynamic, 1> q = rest_state(o);
+  const int L = static_cast<int>(o.links.size());
+  for (const auto& [parent, child] : {std::pair{-1, 1}, std::pair{L, 1}, std::pair{0, -1},
+                                      std::pair{0, L}, std::pair{0, 1 << 20}}) {
+    auto bad = o;
+    bad.joints[1].parent = parent;
+    bad.joints[1].child = child;
+    const std::string what = "joint '" + bad.joints[1].name + "' has invalid link indices";
+    gmap::test::expect_error([&] { joint_ground_truth(bad, T, 1, q(1), I); },
+                             "scene::joint_ground_truth", what);
+    std::vector<JointGroundTruth<S>> out;
+    gmap::test::expect_error([&] { joint_ground_truth(bad, T, q, I, out); },
+                             "scene::joint_ground_truth", what);
+  }
 }
 
 template <class S>

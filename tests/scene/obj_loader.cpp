@@ -99,7 +99,7 @@ TYPED_TEST(ObjLoaderTest, LoadObjFromFile) {
   EXPECT_NEAR(area(m, 0) + area(m, 1), S(1), 4 * gmap::tol<S>::eps());
   const std::string e =
       runtime_error_of([&] { gmap::scene::load_obj<S>((dir / "no.obj").string()); });
-  EXPECT_NE(e.find("no.obj: cannot open"), std::string::npos) << e;
+  EXPECT_NE(e.find("cannot open '" + (dir / "no.obj").string() + "'"), std::string::npos) << e;
   fs::remove_all(dir);
 }
 
@@ -131,6 +131,46 @@ TYPED_TEST(ObjLoaderTest, AgreesWithMinimalReaderOnRealMeshes) {
 
 // Robustness: seeded mutations of OBJ text either parse into a valid mesh or are refused with
 // gmap::runtime_error.
+// load_obj's refusals, from small files in a temporary folder: with tinyobjloader its own parse
+// error and gmap's checks of what tinyobjloader returns; without it, the minimal reader's.
+// (tinyobjloader 2.0 triangulates every face it keeps, so load_obj's "has <n> vertices after
+// triangulation" cannot be reached with it.)
+TYPED_TEST(ObjLoaderTest, LoadObjRefusesBadFiles) {
+  using S = TypeParam;
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / "gmap_test_obj_loader_bad";
+  fs::create_directories(dir);
+  const bool tiny = gmap::scene::obj_loader_uses_tinyobjloader();
+  const std::string tri = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
+  struct Case {
+    std::string name, text, tiny_what, minimal_what;
+  };
+  const Case cases[] = {
+      {"zero_index", tri + "f 1 2 0\n",
+       ": tinyobjloader: Failed parse `f' line(e.g. zero value for face index. line 4.)",
+       ":4: face index \"0\" is not a non-zero integer"},
+      {"overflow", "v 0 0 0\nv 1e999 0 0\nv 0 1 0\nf 1 2 3\n", ": vertex 2 is not finite",
+       ":2: vertex coordinate \"1e999\" is not a finite number"},
+      {"index_high", tri + "f 1 2 9\n", ": face index 9 out of range",
+       ":4: face index 9 refers to no vertex (3 so far)"},
+      {"index_low", tri + "f -9 1 2\n", ": face index -5 out of range",
+       ":4: face index -9 refers to no vertex (3 so far)"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.name);
+    const fs::path p = dir / (c.name + ".obj");
+    { std::ofstream(p) << c.text; }
+    const std::string e = runtime_error_of([&] { gmap::scene::load_obj<S>(p.string()); });
+    const std::string prefix = std::string("[gmap] ") +
+                               (tiny ? "scene::load_obj: " : "scene::read_obj_minimal: ") +
+                               p.string() + (tiny ? c.tiny_what : c.minimal_what);
+    EXPECT_EQ(e.rfind(prefix, 0), 0u) << e << "\n  wants: " << prefix;
+    if (tiny && c.name == "zero_index")
+      EXPECT_NE(e.find("; fix or re-export the OBJ"), std::string::npos) << e;
+  }
+  fs::remove_all(dir);
+}
+
 TYPED_TEST(ObjLoaderTest, MutatedTextParsesOrThrowsRuntimeError) {
   using S = TypeParam;
   std::mt19937 rng(99);

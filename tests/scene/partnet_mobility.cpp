@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "error_check.hpp"
 #include "gmap/scene/forward_kinematics.hpp"
 #include "gmap/scene/joint_ground_truth.hpp"
 
@@ -46,6 +47,25 @@ static const Expected kObjects[] = {
 };
 
 static bool have_data() { return fs::exists(kRoot + "/40147/mobility.urdf"); }
+
+// semantics.txt: blank lines are skipped; a line with fewer than 3 fields is refused with the
+// source, its line number and the line (no shared data needed).
+TEST(PartNetMobility, SemanticsLineWithFewerThanThreeFieldsIsRefused) {
+  using gmap::scene::parse_partnet_semantics;
+  const auto ok = parse_partnet_semantics("link_0 hinge door\n\n  \nlink_1 slider drawer\n", "s");
+  ASSERT_EQ(ok.size(), 2u);
+  EXPECT_EQ(ok[1].label, "drawer");
+  for (const auto& [text, what] :
+       {std::pair<std::string, std::string>{"link_0 hinge door\n\nlink_1 slider\n",
+                                            "x/semantics.txt:3: expected \"<link> <motion> "
+                                            "<label>\", got \"link_1 slider\""},
+        {"link_0\n", "x/semantics.txt:1: expected \"<link> <motion> <label>\", got \"link_0\""}}) {
+    SCOPED_TRACE(text);
+    gmap::test::expect_error<gmap::runtime_error>(
+        [&] { parse_partnet_semantics(text, "x/semantics.txt"); }, "scene::load_partnet_mobility",
+        what);
+  }
+}
 
 TEST(PartNetMobility, EveryObjectLoadsWithItsJointsAndLabels) {
   if (!have_data()) GTEST_SKIP() << "shared data not present: " << kRoot;

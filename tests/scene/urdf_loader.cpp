@@ -5,11 +5,13 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <string>
 #include <type_traits>
 #include <vector>
 
+#include "error_check.hpp"
 #include "gmap/scene/forward_kinematics.hpp"
 #include "scene/object_fixtures.hpp"
 
@@ -243,6 +245,41 @@ TYPED_TEST(UrdfLoaderTest, PrimitivesHaveTheRightSize) {
   EXPECT_THROW(primitive_mesh(v), gmap::invalid_argument);
 }
 
+// Sizes of a primitive built by hand (not read from a file) are argument errors.
+TYPED_TEST(UrdfLoaderTest, PrimitiveMeshRefusesBadSizes) {
+  using S = TypeParam;
+  using namespace gmap::scene;
+  using gmap::test::expect_error;
+  const std::string fn = "scene::primitive_mesh";
+  UrdfVisual<S> v;
+  v.geometry = UrdfGeometry::box;
+  v.size << S(1), S(2), S(3);
+  EXPECT_NO_THROW(primitive_mesh(v));
+  expect_error([&] { primitive_mesh(v, 2); }, fn, "segments = 2 < 3");
+  for (int c = 0; c < 3; ++c)
+    for (S bad : {S(0), S(-1), std::numeric_limits<S>::quiet_NaN()}) {
+      UrdfVisual<S> b = v;
+      b.size(c) = bad;
+      expect_error([&] { primitive_mesh(b); }, fn, "box size must be positive");
+    }
+  v.geometry = UrdfGeometry::cylinder;
+  v.radius = S(0.5);
+  v.length = S(2);
+  EXPECT_NO_THROW(primitive_mesh(v));
+  for (S bad : {S(0), S(-1), std::numeric_limits<S>::quiet_NaN()}) {
+    UrdfVisual<S> r = v, l = v;
+    r.radius = bad;
+    l.length = bad;
+    expect_error([&] { primitive_mesh(r); }, fn, "cylinder radius and length must be positive");
+    expect_error([&] { primitive_mesh(l); }, fn, "cylinder radius and length must be positive");
+  }
+  v.geometry = UrdfGeometry::sphere;
+  v.radius = S(0);
+  expect_error([&] { primitive_mesh(v); }, fn, "sphere radius must be positive");
+  v.geometry = UrdfGeometry::mesh;
+  expect_error([&] { primitive_mesh(v); }, fn, "a mesh visual is not a primitive; load its file");
+}
+
 // Each malformed input is refused with the file, the element and the attribute.
 TYPED_TEST(UrdfLoaderTest, RefusesMalformedFiles) {
   using S = TypeParam;
@@ -251,6 +288,14 @@ TYPED_TEST(UrdfLoaderTest, RefusesMalformedFiles) {
   auto urdf = [](const std::string& joint_body, const std::string& type = "prismatic") {
     return "<robot name=\"r\"><link name=\"a\"/><link name=\"b\"/><joint name=\"j\" type=\"" +
            type + "\"><parent link=\"a\"/><child link=\"b\"/>" + joint_body + "</joint></robot>";
+  };
+  auto replaced = [](std::string t, const std::string& from, const std::string& to) {
+    return t.replace(t.find(from), from.size(), to);
+  };
+  auto nested = [](int n) {  // n unclosed elements, each inside the previous one
+    std::string t;
+    for (int k = 0; k < n; ++k) t += "<a>";
+    return t;
   };
   struct Case {
     std::string text;
@@ -313,6 +358,55 @@ TYPED_TEST(UrdfLoaderTest, RefusesMalformedFiles) {
       {"<robot name=\"a\"", {"unterminated"}},
       {"<robot/><robot/>", {"after the root"}},
       {"<!-- open", {"unterminated comment"}},
+      // Tree structure.
+      {"<robot><link name=\"a\"/><link name=\"b\"/><link name=\"c\"/>"
+       "<joint name=\"j\" type=\"fixed\"><parent link=\"a\"/><child link=\"b\"/></joint>"
+       "<joint name=\"j\" type=\"fixed\"><parent link=\"a\"/><child link=\"c\"/></joint></robot>",
+       {"[gmap] scene::load_urdf: x/bad.urdf: joint 'j': the joint name is used twice; rename"}},
+      {replaced(urdf("<limit/>"), "<parent link=\"a\"/>", ""),
+       {"[gmap] scene::load_urdf: x/bad.urdf: joint 'j': no <parent>; add <parent link="}},
+      {replaced(urdf("<limit/>"), "<child link=\"b\"/>", ""),
+       {"[gmap] scene::load_urdf: x/bad.urdf: joint 'j': no <child>; add <child link="}},
+      {replaced(urdf("<limit/>"), "<child link=\"b\"/>", "<child link=\"a\"/>"),
+       {"[gmap] scene::load_urdf: x/bad.urdf: joint 'j': parent and child are the same link"}},
+      {"<robot><link name=\"a\"/><link name=\"b\"/>"
+       "<joint name=\"j1\" type=\"fixed\"><parent link=\"a\"/><child link=\"b\"/></joint>"
+       "<joint name=\"j2\" type=\"fixed\"><parent link=\"b\"/><child link=\"a\"/></joint></robot>",
+       {"[gmap] scene::load_urdf: x/bad.urdf: every link has a parent joint (a cycle); remove"}},
+      {"<robot><link name=\"a\"/><link name=\"b\"/>\n<joint name=\"j\"><parent link=\"a\"/>"
+       "<child link=\"b\"/></joint></robot>",
+       {"[gmap] scene::load_urdf: x/bad.urdf: joint 'j': <joint> (line 2) has no attribute "
+        "'type'"}},
+      // XML level: each reason of the reader, with the line it was found on.
+      {"<?xml version=\"1.0\"\n<robot/>",
+       {"[gmap] parse_xml: x/bad.urdf:1: unterminated processing instruction; the file is not "
+        "well-formed XML"}},
+      {"<!DOCTYPE robot [<!ELEMENT robot ANY>\n<robot/>",
+       {"[gmap] parse_xml: x/bad.urdf:2: unterminated DOCTYPE"}},
+      {"<robot>\n<![CDATA[text</robot>",
+       {"[gmap] parse_xml: x/bad.urdf:2: unterminated CDATA section"}},
+      {"<robot>< link name=\"a\"/></robot>", {"[gmap] parse_xml: x/bad.urdf:1: expected a name"}},
+      {"<robot name=\"a &amp b\"/>",
+       {"[gmap] parse_xml: x/bad.urdf:1: unterminated entity reference"}},
+      {"<robot name=\"&#x;\"/>", {"[gmap] parse_xml: x/bad.urdf:1: empty character reference"}},
+      {"<robot name=\"&#x110000;\"/>",
+       {"[gmap] parse_xml: x/bad.urdf:1: bad character reference &#x110000;"}},
+      {"<robot name=\"&#1114112;\"/>",
+       {"[gmap] parse_xml: x/bad.urdf:1: bad character reference &#1114112;"}},
+      {"<robot name=\"&#xZ1;\"/>",
+       {"[gmap] parse_xml: x/bad.urdf:1: bad character reference &#xZ1;"}},
+      {"<robot name=r/>", {"[gmap] parse_xml: x/bad.urdf:1: expected a quoted attribute value"}},
+      {"<robot name=\"r/>\n", {"[gmap] parse_xml: x/bad.urdf:2: unterminated attribute value"}},
+      {"<robot>" + nested(257),
+       {"[gmap] parse_xml: x/bad.urdf:1: elements nested deeper than 256"}},
+      {"<robot name \"r\"/>",
+       {"[gmap] parse_xml: x/bad.urdf:1: expected '=' after attribute name"}},
+      {"<robot>\n<link name=\"a\"/>\n",
+       {"[gmap] parse_xml: x/bad.urdf:3: element <robot> is not closed"}},
+      {"<robot><link name=\"a\"/>\n</robot",
+       {"[gmap] parse_xml: x/bad.urdf:2: expected '>' after </robot"}},
+      {"<robot><link name=\"a\"/></robot x>",
+       {"[gmap] parse_xml: x/bad.urdf:1: expected '>' after </robot"}},
   };
   for (const auto& c : cases) {
     const std::string e = runtime_error_of([&] { parse_urdf<S>(c.text, f); });
@@ -340,6 +434,19 @@ TEST(Xml, EntitiesCdataAndText) {
   EXPECT_THROW(gmap::detail::parse_xml("<r a='<'/>", "mem"), gmap::runtime_error);
   EXPECT_THROW(gmap::detail::parse_xml("<r>&#0;</r>", "mem"), gmap::runtime_error);
   EXPECT_THROW(gmap::detail::parse_xml("", "mem"), gmap::runtime_error);
+}
+
+// The nesting limit is exactly 256 levels below the root: one more is refused.
+TEST(Xml, NestingLimitIsExact) {
+  std::string open, close;
+  for (int k = 0; k < 256; ++k) {
+    open += "<a>";
+    close += "</a>";
+  }
+  EXPECT_NO_THROW(gmap::detail::parse_xml("<r>" + open + close + "</r>", "mem"));
+  gmap::test::expect_error<gmap::runtime_error>(
+      [&] { gmap::detail::parse_xml("<r><a>" + open + close + "</a></r>", "mem"); }, "parse_xml",
+      "mem:1: elements nested deeper than 256");
 }
 
 // The shared PartNet-Mobility object 3763 carries upper="-z0.008…": refused precisely.

@@ -27,6 +27,7 @@
 #include <vector>
 
 #include "gmap/core/error.hpp"
+#include "gmap/core/read_file.hpp"
 #include "gmap/io/detail/json.hpp"
 #include "gmap/io/npy.hpp"
 #include "gmap/kinematics/joint.hpp"
@@ -349,10 +350,7 @@ inline SampleRecord read_sample(const std::filesystem::path& sample_dir) {
   r.movable_label = labels("movable_label.npy");
 
   const std::string where = (sample_dir / "joint_params.json").string();
-  std::ifstream in(sample_dir / "joint_params.json", std::ios::binary);
-  if (!in) gmap::detail::raise<runtime_error>("read_sample", "cannot open '", where, "'");
-  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  parse_joint_params(text, r, where);
+  parse_joint_params(gmap::detail::read_file(where, "read_sample"), r, where);
   return r;
 }
 
@@ -408,8 +406,7 @@ inline void write_splits(const std::filesystem::path& dir,
 /// Reads one split file (one sample name per line; blank lines skipped).
 /// @throws gmap::runtime_error if it cannot be opened
 inline std::vector<std::string> read_split(const std::filesystem::path& file) {
-  std::ifstream in(file);
-  if (!in) gmap::detail::raise<runtime_error>("read_split", "cannot open '", file.string(), "'");
+  std::istringstream in(gmap::detail::read_file(file, "read_split"));
   std::vector<std::string> out;
   std::string line;
   while (std::getline(in, line)) {

@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "gmap/core/error.hpp"
+#include "gmap/core/read_file.hpp"
 
 namespace gmap::io {
 
@@ -338,14 +339,7 @@ inline NpyArray parse_npy(std::string_view bytes, const std::string& name = "<me
 /// @throws gmap::runtime_error naming the file if it cannot be read, is truncated, has a bad
 ///         magic or header, is Fortran-ordered, big-endian or of another dtype
 inline NpyArray read_npy(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in)
-    gmap::detail::raise<runtime_error>("read_npy", "cannot open '", path.string(),
-                                       "'; check the path");
-  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad())
-    gmap::detail::raise<runtime_error>("read_npy", "reading '", path.string(), "' failed");
-  return parse_npy(bytes, path.string());
+  return parse_npy(gmap::detail::read_file(path, "read_npy"), path.string());
 }
 
 template <class T>

@@ -27,6 +27,7 @@
 
 #include "gmap/backend/backend.hpp"
 #include "gmap/core/error.hpp"
+#include "gmap/core/read_file.hpp"
 
 namespace gmap::io {
 
@@ -497,12 +498,7 @@ PlyCloud<Scalar> parse_ply(std::string_view bytes, const std::string& name = "<m
 ///         vertex element with x/y/z, or is truncated or malformed
 template <class Scalar = float>
 PlyCloud<Scalar> read_ply(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in)
-    gmap::detail::raise<runtime_error>("read_ply", "cannot open '", path, "'; check the path");
-  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) gmap::detail::raise<runtime_error>("read_ply", "reading '", path, "' failed");
-  return parse_ply<Scalar>(bytes, path);
+  return parse_ply<Scalar>(gmap::detail::read_file(path, "read_ply"), path);
 }
 
 }  // namespace gmap::io

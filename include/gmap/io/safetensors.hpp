@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "gmap/core/error.hpp"
+#include "gmap/core/read_file.hpp"
 #include "gmap/io/detail/json.hpp"
 #include "gmap/io/tensor.hpp"
 
@@ -505,24 +506,10 @@ inline void st_write_file_atomically(const std::filesystem::path& path,
   }
 }
 
-/// Reads a whole file; throws runtime_error "[gmap] <function>: <path>: cannot open ...".
+/// Reads a whole file (gmap::detail::read_file: errors name `function` and the path).
 inline std::vector<std::uint8_t> st_read_file(const std::filesystem::path& path,
                                               const char* function) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in)
-    gmap::detail::raise<runtime_error>(function, path.string(),
-                                       ": cannot open the file; check the path");
-  std::vector<std::uint8_t> bytes;
-  in.seekg(0, std::ios::end);
-  const std::streamoff size = in.tellg();
-  if (size < 0)
-    gmap::detail::raise<runtime_error>(function, path.string(), ": cannot determine its size");
-  in.seekg(0, std::ios::beg);
-  bytes.resize(std::size_t(size));
-  in.read(reinterpret_cast<char*>(bytes.data()), size);
-  if (in.gcount() != size)
-    gmap::detail::raise<runtime_error>(function, path.string(), ": read failed");
-  return bytes;
+  return gmap::detail::read_file<std::vector<std::uint8_t>>(path, function);
 }
 
 }  // namespace detail

@@ -41,6 +41,15 @@ Eigen::Matrix<typename Derived::Scalar, 3, 1> unit_row3(const char* fn, const ch
   return v / sqrt(n2);
 }
 
+/// Refuses a zero-length row of the direction matrix `m` (B×3), before any gradient is touched.
+template <class Derived>
+void check_nonzero_rows(const char* fn, const char* name, const Eigen::MatrixBase<Derived>& m) {
+  for (Eigen::Index b = 0; b < m.rows(); ++b)
+    if (!(row3(m, b).squaredNorm() > typename Derived::Scalar(0)))
+      raise<invalid_argument>(fn, name, " row ", b,
+                              " has zero length; an axis direction must be a non-zero vector");
+}
+
 /// The eq. 11 residual of row b: p = w − (w·ô)ô with w = u − û, the component of u − û
 /// perpendicular to the true axis (ô normalized here).
 template <class DU, class DUH, class DOH>
@@ -64,6 +73,7 @@ void check_axis_position(const char* fn, const Eigen::MatrixBase<DU>& u,
   check_loss_finite(fn, "u", u);
   check_loss_finite(fn, "u_hat", u_hat);
   check_loss_finite(fn, "o_hat", o_hat);
+  check_nonzero_rows(fn, "o_hat", o_hat);
 }
 
 template <class DO, class DOH>
@@ -74,6 +84,8 @@ void check_axis_orientation(const char* fn, const Eigen::MatrixBase<DO>& o,
   check_loss_shape(fn, "o_hat", o_hat, o.rows(), 3);
   check_loss_finite(fn, "o", o);
   check_loss_finite(fn, "o_hat", o_hat);
+  check_nonzero_rows(fn, "o", o);
+  check_nonzero_rows(fn, "o_hat", o_hat);
 }
 
 }  // namespace gmap::detail
@@ -223,6 +235,8 @@ void state_loss_backward(const Eigen::MatrixBase<DS>& s, const Eigen::MatrixBase
   if (s.rows() < 1) detail::raise<invalid_argument>(fn, "empty batch; pass at least one row");
   detail::check_loss_shape(fn, "s", s, -1, 1);
   detail::check_loss_shape(fn, "s_hat", s_hat, s.rows(), 1);
+  detail::check_loss_finite(fn, "s", s);
+  detail::check_loss_finite(fn, "s_hat", s_hat);
   detail::prepare_loss_gradient(fn, "ds", ds, s.rows(), 1);
   const Scalar scale = dloss / Scalar(s.rows());
   for (Eigen::Index b = 0; b < s.rows(); ++b) {

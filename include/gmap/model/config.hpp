@@ -100,7 +100,8 @@ struct Config {
         detail::raise<invalid_argument>(
             fn, "scale ", i, " (", s.centers, " centres, ", s.neighbors, " neighbours, width ",
             s.dim, ") needs 1 ≤ m, k ≤ the previous scale's ", prev, " points and a width ≥ 1");
-      if (s.dim % heads != 0)
+      // heads < 1 is refused below as out of range (and would divide by zero here).
+      if (heads >= 1 && s.dim % heads != 0)
         detail::raise<invalid_argument>(fn, "scale ", i, " width ", s.dim,
                                         " is not a multiple of heads = ", heads);
       prev = s.centers;

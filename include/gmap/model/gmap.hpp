@@ -154,7 +154,8 @@ class Gmap {
     nn::load_state_dict(ps, tensors, nn::LoadMode::Strict);
   }
   /// A network built from a weights file's `gmap.config` metadata, with its weights.
-  /// @throws gmap::runtime_error for a file without gmap.config or the errors of load()
+  /// @throws gmap::runtime_error for a file without gmap.config or with one that does not parse,
+  ///   or the errors of load()
   static Gmap from_file(const std::filesystem::path& path) {
     io::Metadata meta;
     io::read_safetensors(path, &meta);
@@ -163,7 +164,14 @@ class Gmap {
       detail::raise<runtime_error>("Gmap::from_file", path.string(),
                                    " has no gmap.config metadata; construct Gmap with its Config "
                                    "and call load(path)");
-    Gmap g(Config::parse(it->second));
+    Config c;
+    try {
+      c = Config::parse(it->second);
+    } catch (const invalid_argument& e) {  // file contents: a runtime_error, as in load(path)
+      detail::raise<runtime_error>("Gmap::from_file", path.string(), ": bad gmap.config metadata (",
+                                   e.what(), ")");
+    }
+    Gmap g(c);
     g.load(path);
     return g;
   }

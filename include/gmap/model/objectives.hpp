@@ -35,7 +35,8 @@ inline int part_class(JointType t) { return t == JointType::prismatic ? 2 : 1; }
 /// @param[in] Y       N' × 3 points in the normalized frame (what the network sees)
 /// @param[in] labels  N' instance labels (0 static, k ≥ 1 part k)
 /// @param[in] types   the joint type of each part k − 1
-/// @throws gmap::invalid_argument for a label outside [0, types.size()] or a count mismatch
+/// @throws gmap::invalid_argument for Y not N' × 3, a label outside [0, types.size()] or a count
+///   mismatch
 template <class DerivedY>
 SegTargets<typename DerivedY::Scalar> seg_targets(const Eigen::MatrixBase<DerivedY>& Y,
                                                   std::span<const int> labels,
@@ -43,6 +44,8 @@ SegTargets<typename DerivedY::Scalar> seg_targets(const Eigen::MatrixBase<Derive
   using Scalar = typename DerivedY::Scalar;
   constexpr const char* fn = "seg_targets";
   const Eigen::Index n = Y.rows();
+  if (Y.cols() != 3)
+    detail::raise<invalid_argument>(fn, "Y is ", n, "x", Y.cols(), "; pass N' × 3 points");
   if (Eigen::Index(labels.size()) != n)
     detail::raise<invalid_argument>(fn, labels.size(), " labels for ", n, " points");
   const std::size_t k = types.size();

@@ -79,7 +79,7 @@ class ParaNet {
   /// @param[in] labels  N' instance labels γ (0 static, k ≥ 1 part k)
   /// @param[in] kappas  B ≥ 1 parts to estimate (each a label present in `labels`)
   /// @return the B rows of eq. 10 (references into the cache)
-  /// @throws gmap::invalid_argument for a label count ≠ N', no κ, or a κ without points
+  /// @throws gmap::invalid_argument for a label count ≠ N', no κ, a κ < 1 or a κ without points
   template <class DerivedF>
   ParaOutputs<Scalar> forward(const Eigen::MatrixBase<DerivedF>& F, std::span<const int> labels,
                               std::span<const int> kappas, Cache& cache) const {
@@ -89,9 +89,13 @@ class ParaNet {
       detail::raise<invalid_argument>(fn, "got ", labels.size(), " labels for ", F.rows(),
                                       " points; pass one label per feature row");
     for (int k : kappas) {
+      if (k < 1)
+        detail::raise<invalid_argument>(fn, "part κ = ", k,
+                                        " is not a part label (0 is static, parts are >= 1); pass "
+                                        "the label of a segmented part");
       bool found = false;
       for (int l : labels) found = found || l == k;
-      if (!found || k < 1)
+      if (!found)
         detail::raise<invalid_argument>(fn, "part κ = ", k,
                                         " has no points; pass the label of a segmented part");
     }

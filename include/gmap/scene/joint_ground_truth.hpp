@@ -217,13 +217,14 @@ void joint_ground_truth(
     const auto& J = obj.joints[j];
     if (!is_movable(J.type)) continue;
     JointGroundTruth<Scalar>& gt = out[k++];
+    // The single-joint form checks J's link indices: call it before indexing links by J.child.
+    gt.params = joint_ground_truth(obj, T_world_link, static_cast<int>(j),
+                                   Scalar(q(static_cast<Eigen::Index>(j))), T_frame_world);
     gt.joint = static_cast<int>(j);
     gt.link = J.child;
     gt.name = J.name;
     gt.link_name = obj.links[static_cast<std::size_t>(J.child)].name;
     gt.semantic = obj.links[static_cast<std::size_t>(J.child)].semantic;
-    gt.params = joint_ground_truth(obj, T_world_link, static_cast<int>(j),
-                                   Scalar(q(static_cast<Eigen::Index>(j))), T_frame_world);
   }
 }
 

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "gmap/core/error.hpp"
+#include "gmap/core/read_file.hpp"
 #include "gmap/core/tolerance.hpp"
 #include "gmap/scene/articulated_object.hpp"
 #include "gmap/scene/detail/xml.hpp"
@@ -397,7 +398,8 @@ TriangleMesh<Scalar> primitive_mesh(const UrdfVisual<Scalar>& vis, int segments 
   TriangleMesh<Scalar> m;
   const Scalar two_pi = constants<Scalar>::two_pi();
   if (vis.geometry == UrdfGeometry::box) {
-    if (!(vis.size.minCoeff() > Scalar(0)))
+    // Every entry compared: minCoeff() skips a NaN that is not the first entry.
+    if (!(vis.size.array() > Scalar(0)).all())
       gmap::detail::raise<invalid_argument>(fn, "box size must be positive");
     const Eigen::Matrix<Scalar, 3, 1> h = Scalar(0.5) * vis.size;
     m.V.resize(8, 3);
@@ -462,12 +464,7 @@ TriangleMesh<Scalar> primitive_mesh(const UrdfVisual<Scalar>& vis, int segments 
 
 /// Reads a whole file. @throws gmap::runtime_error naming the file if it cannot be read.
 inline std::string read_text_file(const std::string& path, const char* fn = "scene::load_urdf") {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) gmap::detail::raise<runtime_error>(fn, path, ": cannot open the file; check the path");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) gmap::detail::raise<runtime_error>(fn, path, ": read error");
-  return ss.str();
+  return gmap::detail::read_file(path, fn);
 }
 
 /// Loads a URDF and its visual meshes into an ArticulatedObject.
