@@ -6,7 +6,7 @@ packages=(
   build-essential cmake ccache pkg-config git clang-format
   libeigen3-dev libfcl-dev libccd-dev liboctomap-dev libnanoflann-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  liburdfdom-dev libtinyobjloader-dev libembree-dev libcli11-dev nlohmann-json3-dev
+  liburdfdom-dev libtinyobjloader-dev libembree-dev libcli11-dev nlohmann-json3-dev libstb-dev
   liborocos-kdl-dev libkdl-parser-dev
 )
 if [[ "${GMAP_WITH_TORCH:-ON}" == "ON" ]]; then packages+=(libtorch-dev); fi

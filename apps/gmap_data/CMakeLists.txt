@@ -16,5 +16,7 @@ foreach(t gmap::tinyobjloader gmap::urdfdom gmap::partnet_mobility)
 endforeach()
 target_compile_options(gmap-data PRIVATE -Wall -Wextra)
 if(GMAP_INSTALL)
-  install(TARGETS gmap-data RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  # OPTIONAL: `cmake --install` of a tree whose tools were never built installs the library and
+  # its CMake package, and the tool only when it exists.
+  install(TARGETS gmap-data RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} OPTIONAL)
 endif()

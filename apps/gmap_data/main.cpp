@@ -18,6 +18,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <system_error>
 #include <thread>
 #include <vector>
 
@@ -119,7 +120,12 @@ std::string sample_name(const Instance& in, int state) {
 int run_jobs(const std::vector<Instance>& instances, const CommonOptions& o, bool generated) {
   const gmap_data::RenderOptions ropts = render_options(o);
   const fs::path out(o.out);
-  fs::create_directories(out);
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (ec || !fs::is_directory(out))
+    gmap::detail::raise<gmap::runtime_error>(
+        "gmap-data", "cannot create the folder --out '", out.string(), "' (",
+        ec ? ec.message() : "a file of that name exists", "); pass a folder path");
   std::vector<Job> todo;
   std::map<std::string, std::vector<std::string>> by_instance;
   long skipped = 0;

@@ -17,5 +17,7 @@ if(GMAP_TRAIN_MARCH_NATIVE AND GMAP_TRAIN_NATIVE)
                          -Wno-uninitialized -Wno-array-bounds)
 endif()
 if(GMAP_INSTALL)
-  install(TARGETS gmap-train RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  # OPTIONAL: `cmake --install` of a tree whose tools were never built installs the library and
+  # its CMake package, and the tool only when it exists.
+  install(TARGETS gmap-train RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} OPTIONAL)
 endif()

@@ -231,9 +231,10 @@ TEST(GmapData, BadArgumentsFail) {
   // Any other exception: exit status 2 (here --out is a file, so the folder cannot be made).
   const fs::path file = kRoot / "a_file";
   std::ofstream(file) << "x";
-  expect_fails("generate --categories microwave --instances 1 --states 1" + kTiny + " --out " +
-                   file.string(),
-               2, file.string());
+  expect_fails(
+      "generate --categories microwave --instances 1 --states 1" + kTiny + " --out " +
+          file.string(),
+      2, "gmap-data: [gmap] gmap-data: cannot create the folder --out '" + file.string() + "'");
   EXPECT_EQ(slurp(kRoot / "bad.log").rfind("gmap-data: ", 0), 0u) << slurp(kRoot / "bad.log");
   EXPECT_EQ(slurp(file), "x");
 }

@@ -6,7 +6,7 @@
 #    CI=true).
 #  - fuzz_<name> (GMAP_BUILD_FUZZERS=ON): the same target as a libFuzzer binary, built by clang++
 #    with -fsanitize=fuzzer,address,undefined, plus a short deterministic ctest smoke run.
-set(GMAP_FUZZ_TARGETS ply npy safetensors json joint_params command xml urdf obj)
+set(GMAP_FUZZ_TARGETS ply pcd npy safetensors json joint_params command xml urdf obj)
 set(_gmap_shared ${PROJECT_SOURCE_DIR}/../shared/data)
 # 3763's URDF carries upper="-z0.008…" (tests/scene/urdf_loader.cpp): it must be refused.
 set(_gmap_real_urdf --refused=partnet_mobility/3763/mobility.urdf --real --ext=.urdf

@@ -1,6 +1,6 @@
 # The package test: every exported target, consumed from an installed tree and as a subdirectory.
 set(_gmap_optional_targets)
-foreach(t collision nanoflann tinyobjloader embree)
+foreach(t collision nanoflann tinyobjloader embree stb)
   if(TARGET gmap::${t})
     list(APPEND _gmap_optional_targets ${t})
   endif()

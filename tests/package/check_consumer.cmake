@@ -17,10 +17,20 @@ function(run)
   message(STATUS "${out}")
 endfunction()
 set(gen_opts -DCMAKE_BUILD_TYPE=Release)
-run(${CMAKE_COMMAND} -S ${GMAP_SOURCE} -B ${WORK}/gmap-build ${gen_opts}
-    -DGMAP_BUILD_TESTS=OFF -DGMAP_BUILD_BENCHMARKS=OFF -DGMAP_BUILD_EXAMPLES=OFF
-    -DGMAP_BUILD_APPS=OFF -DGMAP_INSTALL=ON -DCMAKE_INSTALL_PREFIX=${WORK}/prefix)
+# README's install: `cmake -S . -B build && cmake --install build`, default options (tools,
+# tests, examples on) and nothing built: the headers and the CMake package are installed, the
+# tools (never built) are not.
+run(${CMAKE_COMMAND} -S ${GMAP_SOURCE} -B ${WORK}/gmap-build ${gen_opts} -DGMAP_WITH_TORCH=OFF
+    -DCMAKE_INSTALL_PREFIX=${WORK}/prefix)
 run(${CMAKE_COMMAND} --install ${WORK}/gmap-build)
+foreach(f include/gmap/gmap.hpp share/gmap/cmake/gmapConfig.cmake)
+  if(NOT EXISTS ${WORK}/prefix/${f})
+    message(FATAL_ERROR "cmake --install did not install ${f}")
+  endif()
+endforeach()
+if(EXISTS ${WORK}/prefix/bin/gmap-data)
+  message(FATAL_ERROR "cmake --install installed a gmap-data that was never built")
+endif()
 run(${CMAKE_COMMAND} -S ${GMAP_SOURCE}/tests/package/consumer -B ${WORK}/by-package ${gen_opts}
     -DCMAKE_PREFIX_PATH=${WORK}/prefix)
 run(${CMAKE_COMMAND} --build ${WORK}/by-package)

@@ -140,33 +140,34 @@ TYPED_TEST(ObjLoaderTest, LoadObjRefusesBadFiles) {
   namespace fs = std::filesystem;
   const fs::path dir = fs::temp_directory_path() / "gmap_test_obj_loader_bad";
   fs::create_directories(dir);
-  const bool tiny = gmap::scene::obj_loader_uses_tinyobjloader();
+  // Both builds check the v and f records with the strict reader first (tinyobjloader reads a
+  // NaN or unparsable coordinate as 0 and drops bad faces with a warning only), so every case is
+  // refused with its line, under load_obj's name.
   const std::string tri = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
   struct Case {
-    std::string name, text, tiny_what, minimal_what;
+    std::string name, text, what;
   };
   const Case cases[] = {
-      {"zero_index", tri + "f 1 2 0\n",
-       ": tinyobjloader: Failed parse `f' line(e.g. zero value for face index. line 4.)",
-       ":4: face index \"0\" is not a non-zero integer"},
-      {"overflow", "v 0 0 0\nv 1e999 0 0\nv 0 1 0\nf 1 2 3\n", ": vertex 2 is not finite",
+      {"zero_index", tri + "f 1 2 0\n", ":4: face index \"0\" is not a non-zero integer"},
+      {"overflow", "v 0 0 0\nv 1e999 0 0\nv 0 1 0\nf 1 2 3\n",
        ":2: vertex coordinate \"1e999\" is not a finite number"},
-      {"index_high", tri + "f 1 2 9\n", ": face index 9 out of range",
-       ":4: face index 9 refers to no vertex (3 so far)"},
-      {"index_low", tri + "f -9 1 2\n", ": face index -5 out of range",
-       ":4: face index -9 refers to no vertex (3 so far)"},
+      {"nan", "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n",
+       ":2: vertex coordinate \"nan\" is not a finite number"},
+      {"word", "v 0 0 0\nv 1 zero 0\nv 0 1 0\nf 1 2 3\n",
+       ":2: vertex coordinate \"zero\" is not a finite number"},
+      {"index_high", tri + "f 1 2 9\n", ":4: face index 9 refers to no vertex (3 so far)"},
+      {"quad_index_high", tri + "v 1 1 0\nf 1 2 4 9\n",
+       ":5: face index 9 refers to no vertex (4 so far)"},
+      {"index_low", tri + "f -9 1 2\n", ":4: face index -9 refers to no vertex (3 so far)"},
+      {"two_vertices", tri + "f 1 2\n", ":4: a face has 2 vertices; faces need at least 3"},
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.name);
     const fs::path p = dir / (c.name + ".obj");
     { std::ofstream(p) << c.text; }
     const std::string e = runtime_error_of([&] { gmap::scene::load_obj<S>(p.string()); });
-    const std::string prefix = std::string("[gmap] ") +
-                               (tiny ? "scene::load_obj: " : "scene::read_obj_minimal: ") +
-                               p.string() + (tiny ? c.tiny_what : c.minimal_what);
+    const std::string prefix = "[gmap] scene::load_obj: " + p.string() + c.what;
     EXPECT_EQ(e.rfind(prefix, 0), 0u) << e << "\n  wants: " << prefix;
-    if (tiny && c.name == "zero_index")
-      EXPECT_NE(e.find("; fix or re-export the OBJ"), std::string::npos) << e;
   }
   fs::remove_all(dir);
 }

@@ -28,11 +28,9 @@
 #include "gmap/backend/backend.hpp"
 #include "gmap/core/error.hpp"
 #include "gmap/core/read_file.hpp"
+#include "gmap/io/color_matrix.hpp"
 
 namespace gmap::io {
-
-/// #P by 3 RGB colours, one byte per channel (0..255), row-major like the points.
-using ColorMatrix = Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 3, Eigen::RowMajor>;
 
 /// What `read_ply` returns: the vertex positions and, when the file has them, their colours.
 /// @tparam Scalar the type the positions are converted to (the file may store float or double).

@@ -33,8 +33,14 @@ namespace gmap::scene {
 /// @throws gmap::runtime_error "[gmap] scene::read_obj_minimal: <source>:<line>: ..." for a
 ///         malformed number, a face with fewer than 3 vertices or an index out of range.
 template <class Scalar>
-TriangleMesh<Scalar> read_obj_minimal(std::string_view text, const std::string& source) {
-  constexpr const char* fn = "scene::read_obj_minimal";
+TriangleMesh<Scalar> read_obj_minimal(std::string_view text, const std::string& source);
+
+namespace detail {
+
+/// read_obj_minimal with the errors reported under `fn` (load_obj's name when it validates).
+template <class Scalar>
+TriangleMesh<Scalar> read_obj_minimal(std::string_view text, const std::string& source,
+                                      const char* fn) {
   std::vector<Scalar> v;
   std::vector<int> f;
   std::vector<long> poly;
@@ -109,6 +115,13 @@ TriangleMesh<Scalar> read_obj_minimal(std::string_view text, const std::string& 
   return m;
 }
 
+}  // namespace detail
+
+template <class Scalar>
+TriangleMesh<Scalar> read_obj_minimal(std::string_view text, const std::string& source) {
+  return detail::read_obj_minimal<Scalar>(text, source, "scene::read_obj_minimal");
+}
+
 /// True when load_obj uses tinyobjloader (built with the gmap::tinyobjloader target).
 inline constexpr bool obj_loader_uses_tinyobjloader() {
 #if defined(GMAP_HAS_TINYOBJLOADER)
@@ -119,9 +132,15 @@ inline constexpr bool obj_loader_uses_tinyobjloader() {
 }
 
 /// Loads an OBJ file as one triangle mesh (all objects/groups merged, polygons triangulated).
+/// The `v` and `f` records are first checked by gmap's strict reader (read_obj_minimal's rules):
+/// tinyobjloader reads an unparsable or NaN coordinate as 0 and drops, with a warning only, a
+/// face with an index out of range or fewer than 3 vertices; such a file is refused here, with
+/// its line. tinyobjloader's result must then have the strict reader's vertex and triangle
+/// counts.
 /// @param[in] path  the .obj file
 /// @return V: #V×3 vertices in file order; F: #F×3 triangles
-/// @throws gmap::runtime_error naming the file if it cannot be read or parsed.
+/// @throws gmap::runtime_error "[gmap] scene::load_obj: <path>…" if it cannot be read or parsed
+///         (a bad record: "<path>:<line>: …").
 template <class Scalar>
 TriangleMesh<Scalar> load_obj(const std::string& path) {
   constexpr const char* fn = "scene::load_obj";
@@ -132,10 +151,12 @@ TriangleMesh<Scalar> load_obj(const std::string& path) {
   // Materials are not used; an empty search path keeps tinyobjloader from opening .mtl files.
   config.mtl_search_path = "";
   tinyobj::ObjReader reader;
+  TriangleMesh<Scalar> strict;
   {
     // Read the file ourselves so a missing file gives gmap's error, then parse from memory
     // without a material reader.
     const std::string text = read_text_file(path, fn);
+    strict = detail::read_obj_minimal<Scalar>(text, path, fn);
     if (!reader.ParseFromString(text, std::string(), config))
       gmap::detail::raise<runtime_error>(fn, path, ": tinyobjloader: ", reader.Error(),
                                          "; fix or re-export the OBJ");
@@ -171,9 +192,15 @@ TriangleMesh<Scalar> load_obj(const std::string& path) {
       ++row;
     }
   }
+  if (m.V.rows() != strict.V.rows() || m.F.rows() != strict.F.rows())
+    gmap::detail::raise<runtime_error>(
+        fn, path, ": tinyobjloader read ", m.V.rows(), " vertices and ", m.F.rows(),
+        " triangles where the file's "
+        "v and f records hold ",
+        strict.V.rows(), " and ", strict.F.rows(), "; fix or re-export the OBJ");
   return m;
 #else
-  return read_obj_minimal<Scalar>(read_text_file(path, fn), path);
+  return detail::read_obj_minimal<Scalar>(read_text_file(path, fn), path, fn);
 #endif
 }
 
