@@ -13,7 +13,7 @@ set(_gmap_real_urdf --refused=partnet_mobility/3763/mobility.urdf --real --ext=.
     ${_gmap_shared}/partnet_mobility
     ${_gmap_shared}/partnet_mobility_train)
 set(_gmap_real_obj --real --ext=.obj ${_gmap_shared}/pretrain_shapes
-    ${_gmap_shared}/partnet_mobility)
+    ${_gmap_shared}/partnet_mobility ${_gmap_shared}/partnet_mobility_train)
 
 foreach(t IN LISTS GMAP_FUZZ_TARGETS)
   add_executable(test_fuzz_${t}_corpus targets/${t}.cpp replay.cpp)
