@@ -8,6 +8,8 @@
 #include <cctype>
 #include <cmath>
 #include <cstdlib>
+#include <initializer_list>
+#include <iterator>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -49,17 +51,28 @@ struct Command {
   bool relative = false;                       ///< value is a delta ("by")
   double value = 1.0;                          ///< s' (absolute) or Δs (relative)
 
+  /// The relative amount of "a bit", "a little" and "slightly": 20 % of the range.
+  static constexpr double a_bit = 0.2;
+
   /// The accepted forms, as listed in every parse error.
   static constexpr const char* accepted_forms =
-      "accepted forms: \"open\" | \"close\" [the] [PART] [to|by] [N%], PART = \"part K\" | "
-      "\"door [K]\" | \"drawer [K]\" | \"left|right|top|bottom door|drawer [K]\"; e.g. \"open "
-      "the drawer to 40%\", \"close door 1 by 20%\", \"open the left door\"; or JSON "
-      "{\"part\": 2, \"target\": 0.4} with optional \"action\" (\"open\"/\"close\") and "
-      "\"delta\" (signed, instead of \"target\"); \"part\" may also be a string like "
-      "\"left door\"";
+      "accepted forms: VERB [it | [the] [OBJECT] [PART]] [AMOUNT], VERB = \"open\" | \"close\" | "
+      "\"shut\" | \"pull [out]\" | \"push [in]\" | \"slide out|in\", OBJECT = the object's name "
+      "(fridge, oven, microwave, dishwasher, safe, cabinet, table, ...: its main part), PART = "
+      "\"part K\" | \"door [K]\" | \"drawer [K]\" | \"left|right|top|bottom door|drawer [K]\", "
+      "AMOUNT = \"to N%\" | \"by N%\" | \"N%\" | \"halfway\" | \"fully\" | \"all the way\" | "
+      "\"a bit\" | \"a little\" | \"slightly\" (20%); e.g. \"open the drawer to 40%\", \"close "
+      "door 1 by 20%\", \"open the fridge to 30%\", \"pull out the top drawer halfway\", \"open "
+      "it fully\"; or JSON {\"part\": 2, \"target\": 0.4} with optional \"action\" "
+      "(\"open\"/\"close\") and \"delta\" (signed, instead of \"target\"); \"part\" may also be "
+      "a string like \"left door\"";
 
   /// Parses a command, case-insensitively. "open" alone means s' = 1, "close" alone s' = 0;
   /// "to N%" (or a bare "N%") is absolute, "by N%" relative (signed by the verb); N ∈ [0, 100].
+  /// "halfway" is s' = 0.5, "fully" / "all the way" / "completely" the verb's end (1 or 0), "a
+  /// bit" / "a little" / "slightly" a relative a_bit (signed by the verb). "shut", "push [in]",
+  /// "slide in" close; "pull [out]", "slide out" open. "it", or the object's own name ("the
+  /// fridge"), names no part: the pipeline takes the only or the most likely articulated part.
   /// Text that starts with '{' is parsed as the JSON form (a flat object; keys "part"
   /// (integer or part string), "target" ∈ [0, 1], "delta" ∈ [−1, 1], "action").
   /// @param[in] text  the command
@@ -160,6 +173,17 @@ inline bool kind_of(const std::string& t, PartKind& kind) {
   else
     return false;
   return true;
+}
+
+/// The object's own names ("open the fridge", "the cabinet's left door"): they name the
+/// object's main part, not a part.
+inline bool object_noun(std::string t) {
+  if (t.size() > 2 && t.ends_with("'s")) t.resize(t.size() - 2);
+  static constexpr std::string_view nouns[] = {
+      "fridge", "refrigerator", "freezer",  "oven",      "microwave", "dishwasher",
+      "safe",   "cabinet",      "cupboard", "wardrobe",  "closet",    "table",
+      "desk",   "box",          "storage",  "furniture", "dresser",   "nightstand"};
+  return std::find(std::begin(nouns), std::end(nouns), t) != std::end(nouns);
 }
 
 /// Parses a part reference from tokens[i..]; advances i. Returns false if none starts at i.
@@ -297,19 +321,73 @@ inline Command Command::parse(std::string_view text) {
 
   const std::vector<std::string> tk = detail::command_tokens(text);
   if (tk.empty()) detail::command_error(text, "the command is empty");
+  auto at = [&](std::size_t k, std::string_view w) { return k < tk.size() && tk[k] == w; };
+  auto opening_particle = [&](std::size_t k) { return at(k, "out") || at(k, "open"); };
+  auto closing_particle = [&](std::size_t k) {
+    return at(k, "in") || at(k, "closed") || at(k, "shut");
+  };
   Command cmd;
+  std::size_t i = 1;
+  bool movement_verb = false;  // pull / push / slide take an optional particle ("out", "in")
+  bool particle = false;       // ... which came right after the verb
   if (tk[0] == "open") {
     cmd.action = CommandAction::open;
-  } else if (tk[0] == "close") {
+  } else if (tk[0] == "close" || tk[0] == "shut") {
     cmd.action = CommandAction::close;
+  } else if (tk[0] == "pull" || tk[0] == "push" || tk[0] == "slide") {
+    movement_verb = true;
+    cmd.action = tk[0] == "pull" ? CommandAction::open : CommandAction::close;
+    if (opening_particle(1) && tk[0] != "push") {
+      cmd.action = CommandAction::open;
+      ++i, particle = true;
+    } else if (closing_particle(1) && tk[0] != "pull") {
+      cmd.action = CommandAction::close;
+      ++i, particle = true;
+    } else if (tk[0] == "slide") {
+      detail::command_error(text, "\"slide\" must be followed by \"out\" or \"in\"");
+    }
   } else {
-    detail::command_error(text, "it must start with \"open\" or \"close\"");
+    detail::command_error(text,
+                          "it must start with a verb: \"open\", \"close\", \"shut\", "
+                          "\"pull [out]\", \"push [in]\" or \"slide out|in\"");
   }
-  std::size_t i = 1;
-  if (i < tk.size() && tk[i] == "the") ++i;
-  const bool had_the = i > 1;
-  if (!detail::parse_part(tk, i, cmd.part, text) && had_the)
-    detail::command_error(text, "\"the\" must be followed by a part (door, drawer, part K)");
+  if (at(i, "it")) {
+    ++i;  // "open it": no part named
+  } else {
+    const bool had_the = at(i, "the");
+    if (had_the) ++i;
+    bool had_object = false;
+    while (i < tk.size() && detail::object_noun(tk[i])) ++i, had_object = true;
+    if (!detail::parse_part(tk, i, cmd.part, text) && had_the && !had_object)
+      detail::command_error(text,
+                            "\"the\" must be followed by a part (door, drawer, part K) or the "
+                            "object's name (fridge, oven, cabinet, ...)");
+  }
+  if (movement_verb && !particle) {  // "pull the drawer out", "push the drawer in"
+    if (cmd.action == CommandAction::open ? opening_particle(i) : closing_particle(i)) ++i;
+  }
+  // Amounts in words.
+  auto rest_is = [&](std::initializer_list<std::string_view> words) {
+    if (tk.size() - i != words.size()) return false;
+    std::size_t k = i;
+    for (std::string_view w : words)
+      if (tk[k++] != w) return false;
+    return true;
+  };
+  if (rest_is({"halfway"}) || rest_is({"half", "way"}) || rest_is({"half-way"})) {
+    cmd.value = 0.5;
+    return cmd;
+  }
+  if (rest_is({"fully"}) || rest_is({"completely"}) || rest_is({"all", "the", "way"})) {
+    cmd.value = cmd.action == CommandAction::open ? 1.0 : 0.0;
+    return cmd;
+  }
+  if (rest_is({"a", "bit"}) || rest_is({"a", "little"}) || rest_is({"a", "little", "bit"}) ||
+      rest_is({"slightly"})) {
+    cmd.relative = true;
+    cmd.value = cmd.action == CommandAction::open ? a_bit : -a_bit;
+    return cmd;
+  }
 
   bool by = false, to = false;
   if (i < tk.size() && (tk[i] == "to" || tk[i] == "by")) {
