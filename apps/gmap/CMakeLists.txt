@@ -1,0 +1,20 @@
+# gmap: GMAP on a robot's own clouds and depth images (issue 20): `gmap perceive`. Needs CLI11;
+# depth PNG input needs gmap::stb (libstb-dev). The target is gmap-tool (the library target is
+# `gmap`); the binary is bin/gmap.
+find_package(CLI11 QUIET CONFIG)
+if(NOT CLI11_FOUND)
+  gmap_optional_missing("the gmap tool skipped (needs CLI11)")
+  return()
+endif()
+add_executable(gmap-tool main.cpp)
+set_target_properties(gmap-tool PROPERTIES OUTPUT_NAME gmap)
+target_link_libraries(gmap-tool PRIVATE gmap::gmap CLI11::CLI11)
+if(TARGET gmap::stb)
+  target_link_libraries(gmap-tool PRIVATE gmap::stb)
+endif()
+target_compile_options(gmap-tool PRIVATE -Wall -Wextra -Wno-array-bounds -Wno-maybe-uninitialized)
+target_compile_definitions(gmap-tool PRIVATE
+  GMAP_DEFAULT_WEIGHTS="${PROJECT_SOURCE_DIR}/data/weights/gmap-tiny.safetensors")
+if(GMAP_INSTALL)
+  install(TARGETS gmap-tool RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} OPTIONAL)
+endif()
