@@ -115,7 +115,7 @@ Eigen::Isometry3d parse_pose(const std::string& text) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   if (v.size() == 7) {
     const Eigen::Quaterniond q(v[6], v[3], v[4], v[5]);
-    if (std::abs(q.norm() - 1) > 1e-6)
+    if (std::abs(q.norm() - 1) > 1e-3)  // printed quaternions carry 4 to 6 digits
       bad("--T-base-camera: the quaternion (qx, qy, qz, qw) has norm " + std::to_string(q.norm()) +
           "; pass a unit quaternion");
     T.linear() = q.normalized().toRotationMatrix();
