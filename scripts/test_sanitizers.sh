@@ -13,7 +13,8 @@
 # `vptr` and `null` checks cost another 8 s and are left out: gmap has no polymorphic class
 # hierarchy for `vptr` to check, and a null dereference is a SEGV that ASan reports anyway.
 # Every other UBSan check (alignment, bounds, shifts, overflow, float-cast-overflow, ...) is on.
-# Usage: scripts/test_sanitizers.sh [configure|build|test|all]   (default: all)
+# Usage: scripts/test_sanitizers.sh [configure|build|test|all|areas]   (default: all; `areas`
+#        prints the ASan areas, for scripts/test.sh's Release tree to leave out)
 #        build folders: build-asan/, build-tsan/ (GMAP_ASAN_BUILD_DIR, GMAP_TSAN_BUILD_DIR)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -26,6 +27,7 @@ areas=${GMAP_ASAN_AREAS:-"core;backend;testing;geometry;io;loss;metrics;kinemati
 common=(-G "Unix Makefiles" -DGMAP_WITH_TORCH=OFF -DGMAP_BUILD_BENCHMARKS=OFF
         -DGMAP_BUILD_EXAMPLES=OFF -DGMAP_BUILD_APPS=OFF -DGMAP_SANITIZED=ON)
 ubsan="-fsanitize=address,undefined -fno-sanitize=vptr,null -fno-sanitize-recover=undefined"
+if [[ $phase == areas ]]; then echo "$areas"; exit 0; fi
 
 if [[ $phase == configure || $phase == all ]]; then
   [[ $phase == all ]] && GMAP_WITH_TORCH=OFF bash scripts/install_deps.sh

@@ -15,9 +15,16 @@ set(_gmap_real_urdf --refused=partnet_mobility/3763/mobility.urdf --real --ext=.
 set(_gmap_real_obj --real --ext=.obj ${_gmap_shared}/pretrain_shapes
     ${_gmap_shared}/partnet_mobility ${_gmap_shared}/partnet_mobility_train)
 
+if(GMAP_ONLY_UNSANITIZED)
+  return()  # the corpora replay in the sanitized tree (tests/CMakeLists.txt)
+endif()
+# replay.cpp (main) is compiled once and linked into every target.
+add_library(gmap_fuzz_replay STATIC replay.cpp)
+target_include_directories(gmap_fuzz_replay PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+target_compile_options(gmap_fuzz_replay PRIVATE -Wall -Wextra)
 foreach(t IN LISTS GMAP_FUZZ_TARGETS)
-  add_executable(test_fuzz_${t}_corpus targets/${t}.cpp replay.cpp)
-  target_link_libraries(test_fuzz_${t}_corpus PRIVATE gmap::gmap)
+  add_executable(test_fuzz_${t}_corpus targets/${t}.cpp)
+  target_link_libraries(test_fuzz_${t}_corpus PRIVATE gmap::gmap gmap_fuzz_replay)
   target_include_directories(test_fuzz_${t}_corpus PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_compile_options(test_fuzz_${t}_corpus PRIVATE -Wall -Wextra)
   add_test(NAME test_fuzz_${t}_corpus

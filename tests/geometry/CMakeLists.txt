@@ -7,12 +7,7 @@ gmap_add_test(test_geometry_feature_propagation feature_propagation.cpp)
 gmap_add_test(test_geometry_normal_estimation normal_estimation.cpp)
 # steady_state.cpp replaces malloc to count allocations, which a sanitizer's own allocator
 # forbids: it is left out of the sanitized builds (GMAP_SANITIZED, set by test_sanitizers.sh).
-set(_gmap_steady_state steady_state)
-if(GMAP_SANITIZED)
-  set(_gmap_steady_state)
-else()
-  gmap_add_test(test_geometry_steady_state steady_state.cpp)
-endif()
+gmap_add_test(test_geometry_steady_state steady_state.cpp UNSANITIZED)
 if(TARGET gmap::nanoflann)
   gmap_add_test(test_geometry_knn_nanoflann knn_nanoflann.cpp LIBS gmap::nanoflann)
 endif()
@@ -25,8 +20,12 @@ include(CheckCXXCompilerFlag)
 check_cxx_compiler_flag(-march=native GMAP_HAS_MARCH_NATIVE)
 if(GMAP_HAS_MARCH_NATIVE)
   foreach(t farthest_point_sampling knn feature_propagation multi_scale_patches normal_estimation
-      ${_gmap_steady_state})
-    gmap_add_test(test_geometry_${t}_native ${t}.cpp)
+      steady_state)
+    if(t STREQUAL "steady_state")
+      gmap_add_test(test_geometry_${t}_native ${t}.cpp UNSANITIZED)
+    else()
+      gmap_add_test(test_geometry_${t}_native ${t}.cpp)
+    endif()
     # GCC 12 + Eigen in AVX-512 report false -Wmaybe-uninitialized and -Warray-bounds.
     target_compile_options(test_geometry_${t}_native PRIVATE -march=native -ffp-contract=off
       -Wno-maybe-uninitialized -Wno-array-bounds)

@@ -99,6 +99,18 @@ inline bool lzf_decompress(std::string_view in, std::string& out) {
   return op == out.size();
 }
 
+/// The blank-separated words of a line (spaces and tabs), into `tok` (cleared first).
+inline void pcd_split(std::string_view line, std::vector<std::string_view>& tok) {
+  tok.clear();
+  for (std::size_t i = 0; i < line.size();) {
+    while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
+    std::size_t e = i;
+    while (e < line.size() && line[e] != ' ' && line[e] != '\t') ++e;
+    if (e > i) tok.push_back(line.substr(i, e - i));
+    i = e;
+  }
+}
+
 /// One value of type (T, size) at p (little-endian) as a double; u32 holds the raw bits of a
 /// 4-byte value (for packed colours).
 inline double pcd_load(const char* p, char type, int size, std::uint32_t* u32 = nullptr) {
@@ -167,13 +179,7 @@ PcdCloud<Scalar> parse_pcd(std::string_view bytes, const std::string& name = "<m
     ++line_no;
     if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
     std::vector<std::string_view> tok;
-    for (std::size_t i = 0; i < line.size();) {
-      while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
-      std::size_t e = i;
-      while (e < line.size() && line[e] != ' ' && line[e] != '\t') ++e;
-      if (e > i) tok.push_back(line.substr(i, e - i));
-      i = e;
-    }
+    detail::pcd_split(line, tok);
     if (tok.empty() || tok[0][0] == '#') continue;
     const std::string_view key = tok[0];
     const std::size_t n = tok.size() - 1;
@@ -318,14 +324,7 @@ PcdCloud<Scalar> parse_pcd(std::string_view bytes, const std::string& name = "<m
         ++ln;
         if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
       } while (line.find_first_not_of(" \t") == std::string_view::npos);
-      tok.clear();
-      for (std::size_t j = 0; j < line.size();) {
-        while (j < line.size() && (line[j] == ' ' || line[j] == '\t')) ++j;
-        std::size_t e = j;
-        while (e < line.size() && line[e] != ' ' && line[e] != '\t') ++e;
-        if (e > j) tok.push_back(line.substr(j, e - j));
-        j = e;
-      }
+      detail::pcd_split(line, tok);
       if (std::int64_t(tok.size()) != values_per_point)
         pcd_bad(name, ln,
                 "point " + std::to_string(i) + " has " + std::to_string(tok.size()) +
