@@ -19,9 +19,10 @@ endfunction()
 set(gen_opts -DCMAKE_BUILD_TYPE=Release)
 # README's install: `cmake -S . -B build && cmake --install build`, default options (tools,
 # tests, examples on) and nothing built: the headers and the CMake package are installed, the
-# tools (never built) are not.
+# tools (never built) are not. GMAP_REQUIRE_OPTIONAL=OFF as on a user's machine (CI=true, which
+# this test inherits under CI, would make every optional part mandatory).
 run(${CMAKE_COMMAND} -S ${GMAP_SOURCE} -B ${WORK}/gmap-build ${gen_opts} -DGMAP_WITH_TORCH=OFF
-    -DCMAKE_INSTALL_PREFIX=${WORK}/prefix)
+    -DGMAP_REQUIRE_OPTIONAL=OFF -DCMAKE_INSTALL_PREFIX=${WORK}/prefix)
 run(${CMAKE_COMMAND} --install ${WORK}/gmap-build)
 foreach(f include/gmap/gmap.hpp share/gmap/cmake/gmapConfig.cmake)
   if(NOT EXISTS ${WORK}/prefix/${f})
