@@ -30,6 +30,7 @@
 #include <system_error>
 #include <vector>
 
+#include "gmap/io/dataset.hpp"
 #include "gmap/io/npy.hpp"
 #include "gmap/io/pcd.hpp"
 #include "gmap/io/ply.hpp"
@@ -136,16 +137,6 @@ Eigen::Isometry3d parse_pose(const std::string& text) {
   return T;
 }
 
-std::string num(double x) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, x);  // shortest exact form
-  return std::string(buf, r.ptr);
-}
-
-std::string vec3(const Eigen::Vector3d& v) {
-  return "[" + num(v.x()) + ", " + num(v.y()) + ", " + num(v.z()) + "]";
-}
-
 struct PerceivedPart {
   int label;
   std::string semantic;
@@ -194,8 +185,10 @@ int perceive(const std::string& cloud, const std::string& depth, const std::stri
     js << (k ? ",\n" : "\n") << "    {\"label\": " << p.label << ", \"semantic\": \"" << p.semantic
        << "\", \"type\": \""
        << (p.joint.type == gmap::JointType::revolute ? "revolute" : "prismatic")
-       << "\", \"axis\": " << vec3(p.joint.axis) << ", \"origin\": " << vec3(p.joint.origin)
-       << ", \"state\": " << num(p.joint.state) << ", \"range\": " << num(p.joint.range) << "}";
+       << "\", \"axis\": " << gmap::io::detail::json_vec3(p.joint.axis)
+       << ", \"origin\": " << gmap::io::detail::json_vec3(p.joint.origin)
+       << ", \"state\": " << gmap::io::detail::json_number(p.joint.state)
+       << ", \"range\": " << gmap::io::detail::json_number(p.joint.range) << "}";
   }
   js << (parts.empty() ? "]\n}\n" : "\n  ]\n}\n");
 

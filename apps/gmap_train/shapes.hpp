@@ -20,6 +20,7 @@
 
 #include "data_loader.hpp"
 #include "gmap/core/error.hpp"
+#include "gmap/core/read_file.hpp"
 #include "gmap/geometry/normalize.hpp"
 #include "gmap/io/npy.hpp"
 #include "gmap/scene/obj_loader.hpp"
@@ -60,11 +61,7 @@ inline bool parse_numbers(std::string_view line, std::vector<double>& out) {
 }
 
 inline std::string read_file(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  if (!in) gmap::detail::raise<gmap::runtime_error>("read_shape", "cannot open ", p.string());
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
+  return gmap::detail::read_file(p, "read_shape");  // folders and read errors refused by name
 }
 
 /// Lines without comments ('#') and blank lines.

@@ -804,8 +804,9 @@ TEST_F(GmapTrain, PretrainRefusesBadShapes) {
   };
   fs::path d = bad_shape("dangling.off", "", true);
   refused(d, "dangling.off", "");
-  EXPECT_NE(slurp(kRoot / "refused.log").find("cannot open " + (d / "dangling.off").string()),
-            std::string::npos);
+  EXPECT_NE(
+      slurp(kRoot / "refused.log").find("cannot open '" + (d / "dangling.off").string() + "'"),
+      std::string::npos);
   d = bad_shape("m.off", "OFX\n3 1 0\n");
   refused(d, "m.off", ": no OFF header; expected an OFF mesh");
   d = bad_shape("m.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n");
