@@ -1,14 +1,14 @@
-# gmap: GMAP on a robot's own clouds and depth images (issue 20): `gmap perceive`. Needs CLI11;
-# depth PNG input needs gmap::stb (libstb-dev). The target is gmap-tool (the library target is
-# `gmap`); the binary is bin/gmap.
+# gmap: GMAP on a robot's own clouds and depth images (issue 20): `gmap perceive`, `gmap plan`.
+# Needs CLI11 and gmap::collision (FCL); depth PNG input and pictures need gmap::stb (libstb-dev).
+# The target is gmap-tool (the library target is `gmap`); the binary is bin/gmap.
 find_package(CLI11 QUIET CONFIG)
-if(NOT CLI11_FOUND)
-  gmap_optional_missing("the gmap tool skipped (needs CLI11)")
+if(NOT CLI11_FOUND OR NOT TARGET gmap::collision)
+  gmap_optional_missing("the gmap tool skipped (needs CLI11 and gmap::collision)")
   return()
 endif()
 add_executable(gmap-tool main.cpp)
 set_target_properties(gmap-tool PROPERTIES OUTPUT_NAME gmap)
-target_link_libraries(gmap-tool PRIVATE gmap::gmap CLI11::CLI11)
+target_link_libraries(gmap-tool PRIVATE gmap::gmap gmap::collision CLI11::CLI11)
 if(TARGET gmap::stb)
   target_link_libraries(gmap-tool PRIVATE gmap::stb)
 endif()

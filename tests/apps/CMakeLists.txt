@@ -36,4 +36,11 @@ if(TARGET gmap::embree AND CLI11_FOUND AND GMAP_BUILD_APPS AND TARGET gmap::coll
   target_compile_definitions(test_apps_gmap_tool PRIVATE GMAP_TOOL_EXE="$<TARGET_FILE:gmap-tool>"
     GMAP_DATA_EXE="$<TARGET_FILE:gmap-data>" GMAP_TOOL_HAS_DEPTH=${_gmap_tool_depth})
   add_dependencies(test_apps_gmap_tool gmap-tool gmap-data)
+  # `gmap plan`: depth images, camera poses, pictures (read back with stb), perceptions reused.
+  if(TARGET gmap::stb)
+    gmap_add_test(test_apps_gmap_plan gmap_plan.cpp LIBS gmap::stb)
+    target_compile_definitions(test_apps_gmap_plan PRIVATE GMAP_TOOL_EXE="$<TARGET_FILE:gmap-tool>"
+      GMAP_DATA_EXE="$<TARGET_FILE:gmap-data>")
+    add_dependencies(test_apps_gmap_plan gmap-tool gmap-data)
+  endif()
 endif()

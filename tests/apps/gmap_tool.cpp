@@ -13,85 +13,15 @@
 #include <string>
 #include <vector>
 
-#include "gmap/io/dataset.hpp"
-#include "gmap/io/detail/json.hpp"
 #include "gmap/io/npy.hpp"
 #include "gmap/io/pcd.hpp"
 #include "gmap/io/ply.hpp"
 #include "png_writer.hpp"
 
-namespace fs = std::filesystem;
-namespace json = gmap::detail::json;
+#define GMAP_TOOL_TEST_ROOT "gmap_test_tool_"
+#include "tool_fixture.hpp"
 
-namespace {
-
-const fs::path kRoot = fs::temp_directory_path() / ("gmap_test_tool_" + std::to_string(::getpid()));
-
-int run(const std::string& exe, const std::string& args, const fs::path& log) {
-  const std::string cmd = "\"" + exe + "\" " + args + " >\"" + log.string() + "\" 2>&1";
-  const int rc = std::system(cmd.c_str());
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-}
-
-int perceive(const std::string& args, const fs::path& out) {
-  return run(GMAP_TOOL_EXE, "perceive " + args + " --out \"" + out.string() + "\"",
-             kRoot / "log.txt");
-}
-
-std::vector<std::int64_t> labels_of(const fs::path& out) {
-  return gmap::io::read_npy(out / "labels.npy").values<std::int64_t>();
-}
-
-// One procedural microwave sample made by gmap-data, shared by the tests.
-const gmap::io::SampleRecord& sample() {
-  static const gmap::io::SampleRecord r = [] {
-    fs::create_directories(kRoot);
-    const fs::path d = kRoot / "data";
-    EXPECT_EQ(run(GMAP_DATA_EXE,
-                  "generate --categories microwave --instances 1 --states 1 --points 2048 --seed "
-                  "3 --quiet --out \"" +
-                      d.string() + "\"",
-                  kRoot / "data.log"),
-              0)
-        << slurp(kRoot / "data.log");
-    return gmap::io::read_sample(d / "microwave_0000_00");
-  }();
-  return r;
-}
-
-struct Part {
-  int label;
-  std::string type;
-  Eigen::Vector3d axis, origin;
-  double state, range;
-};
-
-std::vector<Part> parts_of(const fs::path& out) {
-  const json::Value root = json::parse(slurp(out / "perception.json"));
-  std::vector<Part> v;
-  for (const json::Value& p : root.find("parts")->array) {
-    Part q;
-    double x = 0;
-    p.find("label")->as_double(x);
-    q.label = int(x);
-    q.type = p.find("type")->text;
-    for (int k = 0; k < 3; ++k) {
-      p.find("axis")->array[std::size_t(k)].as_double(q.axis[k]);
-      p.find("origin")->array[std::size_t(k)].as_double(q.origin[k]);
-    }
-    p.find("state")->as_double(q.state);
-    p.find("range")->as_double(q.range);
-    v.push_back(q);
-  }
-  return v;
-}
-
-}  // namespace
+using namespace gmap::test::tool;
 
 TEST(GmapTool, EveryCloudFormatGivesTheSameFiles) {
   const auto& r = sample();
@@ -111,7 +41,7 @@ TEST(GmapTool, EveryCloudFormatGivesTheSameFiles) {
         << f;
   }
   // The three files agree: one label per point in [0, K], every part used, the PLY coloured by
-  // label (static grey 150, parts not grey), axes unit, states in [0, 1].
+  // label (static grey 165, parts not grey), axes unit, states in [0, 1].
   const fs::path out = kRoot / "c.npy.out";
   const auto labels = labels_of(out);
   const auto parts = parts_of(out);
@@ -134,7 +64,7 @@ TEST(GmapTool, EveryCloudFormatGivesTheSameFiles) {
   ASSERT_EQ(ply.points.rows(), P.rows());
   EXPECT_TRUE(ply.points.isApprox(P, 1e-12));
   for (Eigen::Index i = 0; i < P.rows(); ++i) {
-    const bool grey = ply.colors(i, 0) == 150 && ply.colors(i, 1) == 150 && ply.colors(i, 2) == 150;
+    const bool grey = ply.colors(i, 0) == 165 && ply.colors(i, 1) == 165 && ply.colors(i, 2) == 165;
     EXPECT_EQ(grey, labels[std::size_t(i)] == 0) << i;
   }
 }

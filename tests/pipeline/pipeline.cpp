@@ -187,6 +187,15 @@ TYPED_TEST(PipelineTest, OpensTheLeftDoorAlongItsHinge) {
     }
   }
   for (const auto a : aff.actions) EXPECT_EQ(a, gmap::ContactMode::pull);
+  // The heat map: the part's rows as asked, each with the policy's own score there.
+  EXPECT_EQ(r.part_rows, aff.points);
+  ASSERT_EQ(r.part_score.size(), aff.points.size());
+  gmap::GeometricAffordance<S> oracle;
+  oracle.prepare(w.cloud, r.segmentation, r.joint, label, r.action);
+  for (std::size_t k = 0; k < aff.points.size(); ++k)
+    EXPECT_EQ(r.part_score[k], oracle.score(w.cloud, r.segmentation, r.joint, aff.points[k],
+                                            Eigen::Matrix<S, 3, 3>::Identity(), r.action))
+        << k;
   EXPECT_EQ(r.mode, gmap::ContactMode::pull);  // the geometry at the contact agrees
   EXPECT_EQ(r.part_points, count[r.part]);
   EXPECT_EQ(r.part_points,

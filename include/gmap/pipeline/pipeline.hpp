@@ -70,8 +70,12 @@ struct PipelineResult {
   /// when s' > s (opening), push when s' < s (closing). The affordance policy sees it.
   ContactMode action = ContactMode::pull;
   Eigen::Index part_points = 0;  ///< points of the part
-  std::size_t candidates = 0;    ///< contacts tried
-  bool found = false;            ///< a collision-free contact was found
+  /// The part's points as rows of the cloud (part_points entries, increasing) and each one's
+  /// best affordance score over its rotations (eq. 16; the affordance heat map of the part).
+  std::vector<Eigen::Index> part_rows;
+  std::vector<Scalar> part_score;  ///< part_points scores, part_score[k] of row part_rows[k]
+  std::size_t candidates = 0;      ///< contacts tried
+  bool found = false;              ///< a collision-free contact was found
   std::size_t chosen = 0;    ///< index of the chosen candidate (candidates run from the best score)
   Scalar score = Scalar(0);  ///< its score
   Iso3 T_contact = Iso3::Identity();  ///< gripper pose at the contact
@@ -223,6 +227,9 @@ class Pipeline {
         if (j == 0 || s > score[k]) score[k] = s, rotation[k] = R;
       }
     }
+
+    r.part_rows = rows;
+    r.part_score = score;
 
     // 5. Candidates: spread over the best-scoring fraction of the part's points.
     std::vector<Eigen::Index> order(rows.size());
