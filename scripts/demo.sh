@@ -7,6 +7,6 @@ GMAP_WITH_TORCH=OFF bash scripts/install_deps.sh
 build=${GMAP_BUILD_DIR:-build-demo}
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DGMAP_BUILD_TESTS=OFF \
   -DGMAP_BUILD_BENCHMARKS=OFF -DGMAP_WITH_TORCH=OFF
-cmake --build "$build" -j"${GMAP_JOBS:-2}" --target gmap-demo
+cmake --build "$build" -j"${GMAP_JOBS:-2}" --target gmap-tool
 mkdir -p out
-"$build/bin/gmap-demo" "$@"
+"$build/bin/gmap" demo "$@"

@@ -201,8 +201,9 @@ inline Input read_input(const Source& src) {
   return in;
 }
 
-/// The used points (finite, labelled ≥ 0 when labels are given) and their rows in the input.
-inline Points used_points(const Input& in, std::vector<Eigen::Index>& rows) {
+/// The rows of the used input points: finite, labelled ≥ 0 when labels are given.
+/// @throws gmap::invalid_argument when fewer than 16 are left
+inline void find_used(const Input& in, std::vector<Eigen::Index>& rows) {
   rows.clear();
   for (std::size_t i = 0; i < in.valid.size(); ++i)
     if (in.valid[i] && (in.user_label.empty() || in.user_label[i] >= 0))
@@ -210,9 +211,6 @@ inline Points used_points(const Input& in, std::vector<Eigen::Index>& rows) {
   if (rows.size() < 16)
     bad("only " + std::to_string(rows.size()) +
         " valid points in the input; pass a cloud (or depth pixels) with at least 16");
-  Points P(Eigen::Index(rows.size()), 3);
-  for (std::size_t r = 0; r < rows.size(); ++r) P.row(Eigen::Index(r)) = in.points.row(rows[r]);
-  return P;
 }
 
 }  // namespace gmap_tool

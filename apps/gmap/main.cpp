@@ -25,23 +25,23 @@
 // z forward: the frame the network was trained in and "left"/"top" refer to); with
 // --T-base-camera every output is in the robot's base frame, p_base = T · p_camera (16 numbers
 // row-major, or "x,y,z,qx,qy,qz,qw" as ROS's tf2 prints it).
+// demo: apps/gmap/demo.hpp (the README's main command).
 // Exit codes: 0 done; 1 a bad file or argument (the message names it; nothing is written);
 // 2 any other failure; 3 (plan) no collision-free contact on the commanded part (nothing
 // written); 4 (plan) the plan was written but its full check (retreat included) collides;
 // CLI11's own codes (105, 106, 109, ...) for malformed command lines.
 #include <CLI/CLI.hpp>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <string>
 #include <system_error>
 
-#include "gmap/kinematics/command.hpp"
-#include "gmap/pipeline/gmap_affordance.hpp"
-#include "gmap/pipeline/pipeline.hpp"
-#include "outputs.hpp"
-#include "perceive_scene.hpp"
-#include "picture.hpp"
+#include "plan_scene.hpp"
+#if defined(GMAP_TOOL_HAS_DEMO)
+#include "demo.hpp"
+#endif
 
 namespace {
 
@@ -51,17 +51,25 @@ struct Options {
   Source src;
   std::string weights = GMAP_DEFAULT_WEIGHTS, out, picture, command, perception;
   bool json = false, geometric = false;
+  std::string points = "8192";
 };
 
-/// The perception as a gmap::Pipeline policy: the scene's segmentation and joints.
-struct ScenePerception {
-  const Scene* scene;
-  gmap::Segmentation<double> segment(const gmap::PointCloud<double>&) const { return scene->seg; }
-  gmap::Joint<double> estimate_joint(const gmap::PointCloud<double>&,
-                                     const gmap::Segmentation<double>&, int kappa) const {
-    return scene->parts[std::size_t(kappa - 1)].joint;
-  }
-};
+/// The whole of `v` as an integer of type Int (std::from_chars: no sign for an unsigned type, no
+/// leading blanks, nothing after the digits; CLI11's own conversion accepts "-1" for an
+/// unsigned option and saturates out-of-range values).
+/// @throws gmap::invalid_argument naming the option `k`, the value and what it takes
+template <class Int>
+Int parse_integer(const std::string& k, const std::string& v, const char* what,
+                  const char* example) {
+  Int x{};
+  const auto [end, ec] = std::from_chars(v.data(), v.data() + v.size(), x);
+  const std::string fix = "; pass e.g. " + k + " " + example;
+  if (ec == std::errc::result_out_of_range)
+    bad(k + " '" + v + "' is out of range for " + what + fix);
+  if (v.empty() || ec != std::errc() || end != v.data() + v.size())
+    bad(k + " '" + v + "' is not " + what + fix);
+  return x;
+}
 
 /// Checks before any work that the outputs can be written.
 void check_outputs(const Options& o) {
@@ -77,55 +85,38 @@ void check_outputs(const Options& o) {
     bad("--out '" + o.out + "' is a file; pass a folder (it is created if missing)");
 }
 
-fs::path make_out(const std::string& out) {
-  std::error_code ec;
-  fs::create_directories(out, ec);
-  if (ec || !fs::is_directory(out))
-    bad("cannot create the folder --out '" + out + "'" + (ec ? " (" + ec.message() + ")" : ""));
-  return fs::path(out);
+Eigen::Index points_of(const Options& o) {
+  return Eigen::Index(
+      parse_integer<unsigned long>("--points", o.points, "a non-negative integer", "8192"));
 }
 
 Eigen::Isometry3d pose_of(const Options& o) {
   return o.src.pose.empty() ? Eigen::Isometry3d::Identity() : parse_pose(o.src.pose);
 }
 
-/// The picture's view: the depth camera, or one fitted to the cloud.
-View view_of(const Scene& s) { return s.in.camera ? *s.in.camera : fit_view(s.P); }
-
-PictureInput picture_of(const Scene& s) {
-  PictureInput pic;
-  pic.cloud = &s.P;
-  pic.label = s.seg.part_label;
-  pic.parts = s.parts;
-  return pic;
-}
-
-void write_perception(const Scene& s, const fs::path& dir, const Eigen::Isometry3d& T, bool base) {
-  const auto labels = input_labels(s);
-  gmap::io::write_npy(dir / "labels.npy", labels.data(), {std::int64_t(labels.size())});
-  if (!s.in.pixels.empty())
-    gmap::io::write_npy(dir / "pixels.npy", s.in.pixels.data(), {std::int64_t(s.in.pixels.size())});
-  gmap::io::detail::write_file_atomic(dir / "perception.json", perception_json(s, T, base),
-                                      "gmap perceive");
-  write_labels_ply(dir / "labels.ply", s, T);
-}
-
 int perceive(const Options& o) {
   check_outputs(o);
   const Eigen::Isometry3d T = pose_of(o);
-  const Scene s = perceive_scene(o.src, o.weights, "");
+  const bool base = !o.src.pose.empty();
+  const Scene s = perceive_scene(o.src, o.weights, "", points_of(o));
   std::optional<Canvas> picture;
-  if (!o.picture.empty()) picture = draw_picture(picture_of(s), view_of(s));
+  if (!o.picture.empty()) {
+    const PictureInput pic = picture_of(s);
+    picture = draw_picture(pic, view_of(s, pic));
+  }
   const fs::path dir = make_out(o.out);
-  write_perception(s, dir, T, !o.src.pose.empty());
+  write_perception(s, dir, T, base);
   if (picture) write_png(o.picture, *picture);
   if (o.json) {
-    std::printf("{\"labels\": %s, \"points\": %zu, \"valid\": %zu, \"perception\": %s}\n",
-                gmap::detail::json::quote((dir / "labels.npy").string()).c_str(), s.in.valid.size(),
-                s.rows.size(), perception_json(s, T, !o.src.pose.empty()).c_str());
+    std::printf(
+        "{\"labels\": %s, \"points\": %zu, \"valid\": %zu, \"network_points\": %zu, "
+        "\"perception\": %s}\n",
+        gmap::detail::json::quote((dir / "labels.npy").string()).c_str(), s.in.valid.size(),
+        s.used_rows.size(), s.rows.size(), perception_json(s, T, base).c_str());
   } else {
-    std::printf("gmap perceive: %zu points (%zu used), %zu parts (%s)\n", s.in.valid.size(),
-                s.rows.size(), s.parts.size(), s.source.c_str());
+    std::printf("gmap perceive: %zu points (%zu used, the network on %zu), %zu parts (%s)\n",
+                s.in.valid.size(), s.used_rows.size(), s.rows.size(), s.parts.size(),
+                s.source.c_str());
     for (const auto& p : s.parts)
       std::printf("  part %d: %s, s = %.2f of L = %.3f\n", p.label, p.name.c_str(), p.joint.state,
                   p.joint.range);
@@ -135,24 +126,14 @@ int perceive(const Options& o) {
   return 0;
 }
 
-template <class Affordance>
-gmap::PipelineResult<double> run_pipeline(const Scene& s, const gmap::Command& cmd,
-                                          Affordance affordance) {
-  gmap::Pipeline<double, ScenePerception, Affordance> pipeline{ScenePerception{&s},
-                                                               std::move(affordance)};
-  return pipeline.run(s.P, cmd);  // viewpoint: the camera centre, the origin
-}
-
 int plan(const Options& o) {
   check_outputs(o);
   const gmap::Command cmd = gmap::Command::parse(o.command);
   const Eigen::Isometry3d T = pose_of(o);
   const bool base = !o.src.pose.empty();
-  const Scene s = perceive_scene(o.src, o.weights, o.perception);
-  const bool afford_net = s.network && s.afford_net && !o.geometric;
-  const gmap::PipelineResult<double> r =
-      afford_net ? run_pipeline(s, cmd, gmap::GmapAffordance<double>(s.network))
-                 : run_pipeline(s, cmd, gmap::GeometricAffordance<double>());
+  const Scene s = perceive_scene(o.src, o.weights, o.perception, points_of(o));
+  const ScenePlan p = plan_scene(s, cmd, o.geometric);
+  const auto& r = p.result;
   const PicturePart& part = s.parts[r.part];
   if (!r.found) {
     std::fprintf(stderr,
@@ -161,35 +142,7 @@ int plan(const Options& o) {
                  r.candidates, part.label, part.name.c_str());
     return 3;
   }
-  PlanReport report;
-  report.command = o.command;
-  report.result = &r;
-  report.part = &part;
-  report.semantic = s.seg.semantic[r.part];
-  report.gripper_open = gmap::PipelineOptions<double>{}.gripper.opening;
-  report.clearance_cap = gmap::PipelineOptions<double>{}.check.clearance_cap;
-  std::optional<Canvas> picture;
-  if (!o.picture.empty()) {
-    PictureInput pic = picture_of(s);
-    pic.commanded = part.label;
-    pic.scored_rows = r.part_rows;
-    pic.score = r.part_score;
-    pic.plan = &r.plan;
-    pic.T_contact = r.T_contact;
-    char title[256];
-    std::snprintf(title, sizeof title, "\"%s\": part %d, s %.2f -> %.2f, %s, %s", o.command.c_str(),
-                  part.label, r.joint.state, r.s_target,
-                  r.mode == gmap::ContactMode::pull ? "pull" : "push",
-                  r.check.collision_free ? "collision-free" : "COLLIDES");
-    pic.title = title;
-    picture = draw_picture(pic, view_of(s));
-  }
-  const std::string json = plan_json(report, T, base), csv = plan_csv(report, T);
-  const fs::path dir = make_out(o.out);
-  write_perception(s, dir, T, base);
-  gmap::io::detail::write_file_atomic(dir / "plan.json", json, "gmap plan");
-  gmap::io::detail::write_file_atomic(dir / "plan.csv", csv, "gmap plan");
-  if (picture) write_png(o.picture, *picture);
+  const std::string json = write_plan(s, p, o.command, T, base, o.out, o.picture);
   if (o.json) {
     std::printf("%s", json.c_str());
   } else {
@@ -198,13 +151,9 @@ int plan(const Options& o) {
                 o.command.c_str(), part.label, part.name.c_str(), r.joint.state, r.s_target,
                 r.mode == gmap::ContactMode::pull ? "pull" : "push", s.source.c_str());
     std::printf("  contact (%.3f %.3f %.3f) m, score %.3f (%s); %zu waypoints, %.2f s\n", c.x(),
-                c.y(), c.z(), r.score, afford_net ? "Afford-Net" : "geometric leverage",
+                c.y(), c.z(), r.score, p.afford_net ? "Afford-Net" : "geometric leverage",
                 r.plan.waypoints.size(), r.plan.duration());
-    std::printf(
-        "  collision check: %s, minimum clearance %s%.3f m\n",
-        r.check.collision_free ? "collision-free" : "COLLIDES",
-        std::isfinite(r.check.min_clearance) ? "" : "> ",
-        std::isfinite(r.check.min_clearance) ? r.check.min_clearance : report.clearance_cap);
+    std::printf("  collision check: %s\n", check_summary(p).c_str());
     std::printf("wrote %s/{plan.json,plan.csv,perception.json,labels.npy,labels.ply}%s%s\n",
                 o.out.c_str(), o.picture.empty() ? "" : " and ", o.picture.c_str());
   }
@@ -225,6 +174,9 @@ void add_input(CLI::App* app, Options& o) {
                   "the camera's pose in the robot's base frame: 16 numbers (row-major 4x4) or "
                   "x,y,z,qx,qy,qz,qw; outputs are then in the base frame");
   app->add_option("--weights", o.weights, "a gmap-train export (default: the shipped GMAP-Tiny)");
+  app->add_option("--points", o.points,
+                  "the network and planner run on at most N of the points, drawn uniformly (as "
+                  "it was trained); the others get their nearest drawn point's label; 0 = all");
   app->add_option("--out", o.out, "the output folder (created if missing)")->required();
   app->add_option("--picture", o.picture, "also draw the result from the camera as this PNG");
   app->add_flag("--json", o.json, "print the result as JSON on stdout");
@@ -257,12 +209,43 @@ int main(int argc, char** argv) {
       "  gmap plan --depth depth.png --intrinsics intrinsics.json --command \"pull out the top "
       "drawer halfway\" --T-base-camera 0.5,0,0.8,0,0.7071068,0,0.7071068 --out plan "
       "--picture plan/plan.png");
+  DemoOptions d;
+  d.weights = GMAP_DEFAULT_WEIGHTS;
+  CLI::App* m = app.add_subcommand("demo",
+                                   "the README's main job: a generated or PartNet-Mobility "
+                                   "object, rendered, perceived and planned");
+  m->add_option("--category", d.category,
+                "storage_furniture, microwave, oven, dishwasher, refrigerator, safe, table, "
+                "washing_machine");
+  m->add_option("--urdf", d.urdf, "a PartNet-Mobility folder (mobility.urdf) instead");
+  std::string seed = "7", demo_points = "8192";
+  m->add_option("--seed", seed, "the object, joint state and viewpoint seed (default 7)");
+  m->add_option("--command", d.command, "what to do (as for gmap plan)");
+  m->add_option("--points", demo_points, "points sampled from the depth image (default 8192)");
+  m->add_option("--out", d.out, "the output folder (default: out)");
+  m->add_option("--weights", d.weights, "a gmap-train export (default: the shipped GMAP-Tiny)");
+  m->add_flag("--ground-truth", d.ground_truth, "perceive with the renderer's ground truth");
+  m->add_flag("--geometric-affordance", d.geometric,
+              "score contacts by the geometric leverage even when the weights hold an Afford-Net");
+  m->add_flag("!--no-picture", d.picture, "do not draw out/picture.png");
+  m->footer(
+      "Examples:\n  gmap demo\n  gmap demo --category table --seed 3 --command \"open the drawer "
+      "to 50%\"\n  gmap demo --urdf ../shared/data/partnet_mobility/7128 --command \"open it\"");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
   try {
+    if (m->parsed()) {
+#if defined(GMAP_TOOL_HAS_DEMO)
+      d.seed = parse_integer<unsigned long>("--seed", seed, "a non-negative integer", "7");
+      d.points = parse_integer<long>("--points", demo_points, "an integer", "8192");
+      return demo(d);
+#else
+      bad("demo needs a gmap built with Embree (Debian: apt-get install libembree-dev)");
+#endif
+    }
     return p->parsed() ? perceive(o) : plan(o);
   } catch (const gmap::invalid_argument& e) {
     std::fprintf(stderr, "%s\n", e.what());

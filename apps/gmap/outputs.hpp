@@ -4,6 +4,7 @@
 #pragma once
 
 #include <Eigen/Geometry>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -64,8 +65,8 @@ inline std::string perception_json(const Scene& s, const Eigen::Isometry3d& T, b
 /// labels.npy's values: one per input point, −1 for the unused ones.
 inline std::vector<std::int64_t> input_labels(const Scene& s) {
   std::vector<std::int64_t> labels(s.in.valid.size(), -1);
-  for (std::size_t r = 0; r < s.rows.size(); ++r)
-    labels[std::size_t(s.rows[r])] = s.seg.part_label[r];
+  for (std::size_t r = 0; r < s.used_rows.size(); ++r)
+    labels[std::size_t(s.used_rows[r])] = s.used_label[r];
   return labels;
 }
 
@@ -79,6 +80,8 @@ struct PlanReport {
   /// Clearances are measured up to this distance; min_clearance is null (JSON) when the plan
   /// stays farther than it from the static points everywhere.
   double clearance_cap = 0.05;
+  /// The picture's view, when one was drawn: plan.json says where its pixels are.
+  std::optional<View> picture;
 };
 
 /// The finger gap the gripper is commanded to at a waypoint: open while approaching and
@@ -102,7 +105,20 @@ inline std::string plan_json(const PlanReport& r, const Eigen::Isometry3d& T, bo
      << "},\n  \"collision\": {\"free\": " << (res.check.collision_free ? "true" : "false")
      << ", \"min_clearance\": " << json_number(res.check.min_clearance)
      << ", \"clearance_cap\": " << json_number(r.clearance_cap)
-     << "},\n  \"duration\": " << json_number(res.plan.duration()) << ",\n  \"waypoints\": [";
+     << "},\n  \"duration\": " << json_number(res.plan.duration()) << ",\n";
+  if (r.picture) {
+    // Pixel (u, v) of the picture's view (its left width × height pixels) shows the camera-frame
+    // point p at (fx·x/z + cx, fy·y/z + cy), x = T_view_camera · p.
+    const View& v = *r.picture;
+    js << "  \"picture\": {\"width\": " << v.width << ", \"height\": " << v.height
+       << ", \"fx\": " << json_number(v.fx) << ", \"fy\": " << json_number(v.fy)
+       << ", \"cx\": " << json_number(v.cx) << ", \"cy\": " << json_number(v.cy)
+       << ", \"T_view_camera\": [";
+    for (int i = 0; i < 16; ++i)
+      js << (i ? ", " : "") << json_number(v.T_view_cloud.matrix()(i / 4, i % 4));
+    js << "]},\n";
+  }
+  js << "  \"waypoints\": [";
   const auto& w = res.plan.waypoints;
   for (std::size_t k = 0; k < w.size(); ++k) {
     const Eigen::Isometry3d X = T * w[k].T_world_ee.isometry();
@@ -133,10 +149,13 @@ inline std::string plan_csv(const PlanReport& r, const Eigen::Isometry3d& T) {
 
 /// The valid points (output frame) coloured by part, as labels.ply.
 inline void write_labels_ply(const fs::path& file, const Scene& s, const Eigen::Isometry3d& T) {
-  const Points Pout = (s.P * T.linear().transpose()).rowwise() + T.translation().transpose();
-  gmap::io::ColorMatrix C(s.P.rows(), 3);
-  for (Eigen::Index r = 0; r < s.P.rows(); ++r) {
-    const Rgb c = colour::part(s.seg.part_label[std::size_t(r)]);
+  const Eigen::Index n = Eigen::Index(s.used_rows.size());
+  Points Pout(n, 3);
+  gmap::io::ColorMatrix C(n, 3);
+  for (Eigen::Index r = 0; r < n; ++r) {
+    Pout.row(r) =
+        (T * Eigen::Vector3d(s.in.points.row(s.used_rows[std::size_t(r)]).transpose())).transpose();
+    const Rgb c = colour::part(s.used_label[std::size_t(r)]);
     C(r, 0) = c.r, C(r, 1) = c.g, C(r, 2) = c.b;
   }
   gmap::io::write_ply(file.string(), Pout, C);

@@ -5,12 +5,15 @@
 #pragma once
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <filesystem>
 #include <memory>
+#include <random>
 #include <string>
 #include <vector>
 
 #include "gmap/core/read_file.hpp"
+#include "gmap/geometry/knn.hpp"
 #include "gmap/io/dataset.hpp"
 #include "gmap/io/detail/json.hpp"
 #include "gmap/io/npy.hpp"
@@ -24,8 +27,10 @@ namespace gmap_tool {
 /// The perceived input.
 struct Scene {
   Input in;
-  std::vector<Eigen::Index> rows;  ///< rows of `in` used (P's rows in order)
-  Points P;                        ///< the used points, camera frame
+  std::vector<Eigen::Index> used_rows;  ///< rows of `in` used (finite, labelled, in the region)
+  std::vector<int> used_label;          ///< their labels (0 static, k part k), after perception
+  std::vector<Eigen::Index> rows;       ///< rows of `in` the network ran on (P's rows, increasing)
+  Points P;                             ///< those points, camera frame (all used ones, or --points)
   /// P's segmentation: labels 0 static, 1..K the parts (only parts with points), K semantics,
   /// and the network's point features (none when read from a perception.json).
   gmap::Segmentation<double> seg;
@@ -120,34 +125,59 @@ inline void read_perception(const fs::path& dir, const Eigen::Isometry3d& T, boo
   if (labels.size() != s.in.valid.size())
     perception_bad(dir / "labels.npy", std::to_string(labels.size()) + " labels for " +
                                            std::to_string(s.in.valid.size()) + " input points");
-  s.seg.part_label.clear();
-  for (Eigen::Index r : s.rows) {
+  s.used_label.clear();
+  for (Eigen::Index r : s.used_rows) {
     const std::int64_t l = labels[std::size_t(r)];
     if (l < 0 || l > std::int64_t(s.parts.size()))
       perception_bad(dir / "labels.npy", "label " + std::to_string(l) + " at point " +
                                              std::to_string(r) + " is outside 0.." +
                                              std::to_string(s.parts.size()));
-    s.seg.part_label.push_back(int(l));
+    s.used_label.push_back(int(l));
   }
+  s.seg.part_label.clear();
+  for (Eigen::Index r : s.rows) s.seg.part_label.push_back(int(labels[std::size_t(r)]));
 }
 
 }  // namespace detail
 
-/// Perceives the input (see the file comment).
-/// @param[in] perception_dir  an earlier `gmap perceive` output to reuse, or empty
-inline Scene perceive_scene(const Source& src, const std::string& weights,
-                            const std::string& perception_dir) {
-  Scene s;
-  s.in = read_input(src);
-  s.P = used_points(s.in, s.rows);
-  const Eigen::Isometry3d T =
-      src.pose.empty() ? Eigen::Isometry3d::Identity() : parse_pose(src.pose);
-  if (!perception_dir.empty()) {
-    if (!src.labels.empty()) bad("pass --labels or --perception, not both");
-    detail::read_perception(perception_dir, T, !src.pose.empty(), s);
-    s.source = "read from " + perception_dir;
-    return s;
+/// Draws at most n of the used points (uniformly, seed 0, kept in input order) for the network;
+/// n = 0 keeps them all.
+inline void draw_points(Scene& s, Eigen::Index n) {
+  s.rows = s.used_rows;
+  if (n > 0 && Eigen::Index(s.rows.size()) > n) {
+    std::mt19937_64 rng(0);
+    for (std::size_t k = 0; k < std::size_t(n); ++k)  // partial Fisher–Yates
+      std::swap(s.rows[k], s.rows[k + std::size_t(rng() % (s.rows.size() - k))]);
+    s.rows.resize(std::size_t(n));
+    std::sort(s.rows.begin(), s.rows.end());
   }
+  s.P.resize(Eigen::Index(s.rows.size()), 3);
+  for (std::size_t r = 0; r < s.rows.size(); ++r)
+    s.P.row(Eigen::Index(r)) = s.in.points.row(s.rows[r]);
+}
+
+/// Every used point's label: its own when the network ran on it, else its nearest drawn point's.
+inline void spread_labels(Scene& s) {
+  if (!s.used_label.empty()) return;  // the user's labels
+  if (s.rows.size() == s.used_rows.size()) {
+    s.used_label = s.seg.part_label;
+    return;
+  }
+  Points Q(Eigen::Index(s.used_rows.size()), 3);
+  for (std::size_t r = 0; r < s.used_rows.size(); ++r)
+    Q.row(Eigen::Index(r)) = s.in.points.row(s.used_rows[r]);
+  Eigen::Matrix<Eigen::Index, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> nearest;
+  Points d2;
+  gmap::KnnWorkspace<double> ws;
+  gmap::knn(s.P, Q, 1, nearest, d2, ws);
+  s.used_label.resize(s.used_rows.size());
+  for (std::size_t r = 0; r < s.used_rows.size(); ++r)
+    s.used_label[r] = s.seg.part_label[std::size_t(nearest(Eigen::Index(r), 0))];
+}
+
+/// Segments s.P with the network of `weights` (Seg-Net; the user's labels instead when s.in has
+/// them) and estimates every part's joint (Para-Net). s.in, s.rows and s.P must be set.
+inline void perceive_with_network(Scene& s, const std::string& weights) {
   if (!fs::is_regular_file(weights))
     bad("--weights '" + weights + "' is not a file; pass a gmap-train export");
   gmap::io::Metadata meta;
@@ -167,14 +197,17 @@ inline Scene perceive_scene(const Source& src, const std::string& weights,
     }
     const auto map = detail::renumber(user, kmax);
     for (int& l : user) l = map[std::size_t(l)];
+    // Every used point keeps its own label (a part none of whose points was drawn is static).
+    for (Eigen::Index r : s.used_rows)
+      s.used_label.push_back(map[std::size_t(s.in.user_label[std::size_t(r)])]);
     out.part_label = user;
     out.part_class.assign(std::size_t(*std::max_element(map.begin(), map.end())), 1);
     seg.part_label = user;
     seg.semantic.assign(out.part_class.size(), "");
-    s.source = "--labels (" + src.labels + ") with Para-Net's joints";
+    s.source = "your labels with Para-Net's joints";
   } else {
     const auto map = detail::renumber(seg.part_label, seg.instances());
-    std::vector<int> cls, keep;
+    std::vector<int> cls;
     std::vector<std::string> semantic;
     for (std::size_t l = 1; l < map.size(); ++l)
       if (map[l] > 0) cls.push_back(out.part_class[l - 1]), semantic.push_back(seg.semantic[l - 1]);
@@ -187,9 +220,42 @@ inline Scene perceive_scene(const Source& src, const std::string& weights,
   std::vector<int> kappas;
   for (std::size_t k = 0; k < out.part_class.size(); ++k) kappas.push_back(int(k) + 1);
   const auto joints = s.network->estimate_joints(out, kappas);
+  s.parts.clear();
   for (std::size_t k = 0; k < joints.size(); ++k)
     s.parts.push_back({int(k) + 1, part_name(seg.semantic[k], joints[k]), joints[k]});
   s.seg = std::move(seg);
+  spread_labels(s);
+}
+
+/// A scene of every point of P (all used), seen by `camera`, not yet perceived.
+inline Scene scene_of(const Points& P, const std::optional<View>& camera) {
+  Scene s;
+  s.in.points = P;
+  s.in.valid.assign(std::size_t(P.rows()), 1);
+  s.in.camera = camera;
+  find_used(s.in, s.used_rows);
+  draw_points(s, 0);
+  return s;
+}
+
+/// Perceives the input (see the file comment).
+/// @param[in] perception_dir  an earlier `gmap perceive` output to reuse, or empty
+/// @param[in] points          the network's points (see draw_points), 0 = all
+inline Scene perceive_scene(const Source& src, const std::string& weights,
+                            const std::string& perception_dir, Eigen::Index points) {
+  Scene s;
+  s.in = read_input(src);
+  find_used(s.in, s.used_rows);
+  draw_points(s, points);
+  const Eigen::Isometry3d T =
+      src.pose.empty() ? Eigen::Isometry3d::Identity() : parse_pose(src.pose);
+  if (!perception_dir.empty()) {
+    if (!src.labels.empty()) bad("pass --labels or --perception, not both");
+    detail::read_perception(perception_dir, T, !src.pose.empty(), s);
+    s.source = "read from " + perception_dir;
+    return s;
+  }
+  perceive_with_network(s, weights);
   return s;
 }
 

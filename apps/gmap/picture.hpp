@@ -1,9 +1,9 @@
 // The gmap tool's picture (issue 20, §3): what was understood and what will be done, drawn from
-// the camera's viewpoint. The cloud coloured by part (legend at the top left), every part's joint
-// axis as an arrow; with a plan, the affordance heat map on the commanded part, its range (the
-// contact's path over the whole range: an arc for a hinge, a segment for a slide), the gripper's
-// path, the gripper at three moments (approach start, contact, end of the motion) and the contact.
-// Draw order, back to front: cloud (z-tested), range, path, grippers, axes, contact, legend; so
+// the camera's viewpoint. The cloud coloured by part (legend in a panel at the right), every part's
+// joint axis as an arrow; with a plan, the affordance heat map on the commanded part, its range
+// (the contact's path over the whole range: an arc for a hinge, a segment for a slide), the
+// gripper's path, the gripper at three moments (approach start, contact, end of the motion) and the
+// contact. Draw order, back to front: cloud (z-tested), range, path, grippers, axes, contact; so
 // the contact's pixel is always the contact colour and an axis shows over the cloud and grippers.
 #pragma once
 
@@ -95,6 +95,31 @@ inline View fit_view(const gmap::RowMatrix<double>& P, int width = 640, int heig
   return v;
 }
 
+/// The view zoomed (a crop of its image, scaled) so that the cloud fills a width × height
+/// picture with a margin: the same viewpoint and rotation, other intrinsics.
+/// `extra`: more points to keep in the picture (the plan's gripper, the axes' ends).
+inline View zoom_to(const View& v, const gmap::RowMatrix<double>& P, int width = 800,
+                    int height = 600, const std::vector<Eigen::Vector3d>& extra = {}) {
+  double u0 = 1e300, v0 = 1e300, u1 = -1e300, v1 = -1e300;
+  auto add = [&](const Eigen::Vector3d& p) {
+    if (const auto x = v.project(p)) {
+      u0 = std::min(u0, x->x()), u1 = std::max(u1, x->x());
+      v0 = std::min(v0, x->y()), v1 = std::max(v1, x->y());
+    }
+  };
+  for (Eigen::Index i = 0; i < P.rows(); ++i) add(P.row(i).transpose());
+  for (const auto& p : extra) add(p);
+  View z = v;
+  z.width = width, z.height = height;
+  if (!(u1 > u0) || !(v1 > v0)) return z;
+  const double aspect = double(width) / height, margin = 1.16;
+  const double cw = std::max(u1 - u0, (v1 - v0) * aspect) * margin, ch = cw / aspect;
+  const double uc = (u0 + u1) / 2, vc = (v0 + v1) / 2, k = width / cw;
+  z.fx = v.fx * k, z.fy = v.fy * k;
+  z.cx = (v.cx - (uc - cw / 2)) * k, z.cy = (v.cy - (vc - ch / 2)) * k;
+  return z;
+}
+
 namespace detail {
 
 /// The 12 edges of a box of `size` centred at `centre` in the gripper frame, posed by T.
@@ -151,6 +176,83 @@ inline std::pair<Eigen::Vector3d, Eigen::Vector3d> axis_segment(const gmap::RowM
 
 }  // namespace detail
 
+namespace detail {
+
+/// The picture: the view, a legend panel right of it and the title in a bar below, so that
+/// nothing of the view is covered (pixel (u, v) of the view is pixel (u, v) of the picture).
+inline Canvas with_legend(const Canvas& view, const PictureInput& in) {
+  struct Entry {
+    Rgb colour;
+    std::string text;
+    bool heat = false;
+  };
+  const bool plan = in.plan && !in.plan->waypoints.empty();
+  std::vector<Entry> legend{{colour::static_part, "static"}};
+  for (const auto& p : in.parts)
+    if (p.label != in.commanded || in.score.empty())
+      legend.push_back({colour::part(p.label), std::to_string(p.label) + " " + p.name});
+    else
+      legend.push_back({{}, std::to_string(p.label) + " " + p.name + ": affordance", true});
+  legend.push_back({colour::axis, "joint axis"});
+  if (plan) {
+    legend.push_back({colour::range, "range of the joint"});
+    legend.push_back({colour::path, "gripper path"});
+    legend.push_back({colour::gripper[0], "gripper: start (dashed)"});
+    legend.push_back({colour::gripper[1], "gripper: contact"});
+    legend.push_back({colour::gripper[2], "gripper: end"});
+    legend.push_back({colour::contact, "contact"});
+  }
+  const int scale = view.width() >= 1000 ? 2 : 1, lh = Canvas::text_height(scale) + 6 * scale;
+  const int sw = 10 * scale;
+  int wmax = 0;
+  for (const auto& e : legend) wmax = std::max(wmax, Canvas::text_width(e.text, scale));
+  const int panel = sw + wmax + 24;
+  const int title_h = in.title.empty() ? 0 : Canvas::text_height(scale) + 10;
+  const int height = std::max(view.height(), int(legend.size()) * lh + 12);
+  Canvas c(view.width() + panel, height + title_h, colour::background);
+  for (int v = 0; v < view.height(); ++v)
+    for (int u = 0; u < view.width(); ++u) c.set(u, v, view.at(u, v));
+  c.rect(view.width(), 0, view.width(), height - 1, {0, 0, 0});  // the view's right edge
+  const int x0 = view.width() + 8;
+  for (std::size_t k = 0; k < legend.size(); ++k) {
+    const int y = 8 + int(k) * lh;
+    if (legend[k].heat)
+      for (int x = 0; x < sw; ++x)
+        c.rect(x0 + x, y, x0 + x, y + lh - 4, colour::heat(double(x) / (sw - 1)));
+    else
+      c.rect(x0, y, x0 + sw, y + lh - 4, legend[k].colour);
+    c.text(x0 + sw + 6, y + 2, legend[k].text, colour::text, scale);
+  }
+  if (title_h > 0) {
+    c.rect(0, height, c.width() - 1, height, {0, 0, 0});
+    c.text(6, height + 5, in.title, colour::text, scale);
+  }
+  return c;
+}
+
+}  // namespace detail
+
+/// What the picture must show besides the cloud: the ends of every axis arrow and, with a plan,
+/// the corners of the gripper's palm at the three moments drawn.
+inline std::vector<Eigen::Vector3d> picture_extent(const PictureInput& in) {
+  std::vector<Eigen::Vector3d> e;
+  for (const auto& p : in.parts) {
+    const auto [a, b] = detail::axis_segment(*in.cloud, in.label, p);
+    e.push_back(a), e.push_back(b);
+  }
+  if (in.plan)
+    for (const auto& w : in.plan->waypoints) {
+      const Eigen::Isometry3d T = w.T_world_ee.isometry();
+      const Eigen::Vector3d& f = in.gripper.finger_size;
+      const Eigen::Vector3d& p = in.gripper.palm_size;
+      for (int k = 0; k < 8; ++k) {
+        const Eigen::Vector3d s((k & 1) ? 0.5 : -0.5, (k & 2) ? 0.5 : -0.5, (k & 4) ? 0.5 : -0.5);
+        e.push_back(T * (Eigen::Vector3d(0, 0, -f.z() / 2 - p.z() / 2) + s.cwiseProduct(p)));
+      }
+    }
+  return e;
+}
+
 /// Draws the picture (see the file comment) in `view`.
 inline Canvas draw_picture(const PictureInput& in, const View& view) {
   const auto& P = *in.cloud;
@@ -189,8 +291,8 @@ inline Canvas draw_picture(const PictureInput& in, const View& view) {
       };
       const int n = j.type == gmap::JointType::revolute ? 48 : 1;
       for (int k = 0; k < n; ++k)
-        draw_segment(c, view, at_state(double(k) / n), at_state(double(k + 1) / n), 3,
-                     colour::range, j.type == gmap::JointType::revolute ? 0 : 6);
+        draw_segment(c, view, at_state(double(k) / n), at_state(double(k + 1) / n), 5,
+                     colour::range, j.type == gmap::JointType::revolute ? 0 : 8);
     }
     const auto& w = plan->waypoints;
     for (std::size_t k = 0; k + 1 < w.size(); ++k)
@@ -229,50 +331,7 @@ inline Canvas draw_picture(const PictureInput& in, const View& view) {
       c.ring(x->x(), x->y(), 6, 9, colour::contact);
       c.disc(x->x(), x->y(), 3, colour::contact);
     }
-  // Legend (top left) and title (bottom).
-  struct Entry {
-    Rgb colour;
-    std::string text;
-    bool heat = false;
-  };
-  std::vector<Entry> legend{{colour::static_part, "static"}};
-  for (const auto& p : in.parts)
-    if (p.label != in.commanded || in.score.empty())
-      legend.push_back({colour::part(p.label), std::to_string(p.label) + " " + p.name});
-    else
-      legend.push_back({{}, std::to_string(p.label) + " " + p.name + ": affordance", true});
-  legend.push_back({colour::axis, "joint axis"});
-  if (plan && !plan->waypoints.empty()) {
-    legend.push_back({colour::range, "range of the joint"});
-    legend.push_back({colour::path, "gripper path"});
-    legend.push_back({colour::gripper[0], "gripper: start (dashed)"});
-    legend.push_back({colour::gripper[1], "gripper: contact"});
-    legend.push_back({colour::gripper[2], "gripper: end"});
-    legend.push_back({colour::contact, "contact"});
-  }
-  const int scale = view.width >= 900 ? 2 : 1, lh = Canvas::text_height(scale) + 6 * scale;
-  int wmax = 0;
-  for (const auto& e : legend) wmax = std::max(wmax, Canvas::text_width(e.text, scale));
-  const int x0 = 4, y0 = 4, sw = 10 * scale;
-  const int box_w = sw + 8 + wmax + 8, box_h = int(legend.size()) * lh + 6;
-  c.rect(x0, y0, x0 + box_w, y0 + box_h, {0, 0, 0});
-  c.rect(x0 + 1, y0 + 1, x0 + box_w - 1, y0 + box_h - 1, {250, 250, 250});
-  for (std::size_t k = 0; k < legend.size(); ++k) {
-    const int y = y0 + 4 + int(k) * lh;
-    if (legend[k].heat) {
-      for (int x = 0; x < sw; ++x)
-        c.rect(x0 + 4 + x, y, x0 + 4 + x, y + lh - 4, colour::heat(double(x) / (sw - 1)));
-    } else {
-      c.rect(x0 + 4, y, x0 + 4 + sw, y + lh - 4, legend[k].colour);
-    }
-    c.text(x0 + 4 + sw + 6, y + 2, legend[k].text, colour::text, scale);
-  }
-  if (!in.title.empty()) {
-    const int th = Canvas::text_height(scale) + 8;
-    c.rect(0, view.height - th, view.width - 1, view.height - 1, {250, 250, 250});
-    c.text(6, view.height - th + 4, in.title, colour::text, scale);
-  }
-  return c;
+  return detail::with_legend(c, in);
 }
 
 }  // namespace gmap_tool

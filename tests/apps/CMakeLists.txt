@@ -19,11 +19,17 @@ if(TARGET gmap::embree AND CLI11_FOUND AND GMAP_BUILD_APPS AND TARGET gmap::coll
     GMAP_TRAIN_EXE="$<TARGET_FILE:gmap-train>" GMAP_DATA_EXE="$<TARGET_FILE:gmap-data>")
   add_dependencies(test_apps_gmap_train gmap-train gmap-data)
 endif()
-# gmap-demo's refusals and exit codes (the tool needs gmap::embree and gmap::collision, no CLI11).
-if(TARGET gmap::embree AND GMAP_BUILD_APPS AND TARGET gmap::collision)
+# `gmap demo`'s refusals and exit codes (the tool needs gmap::embree, gmap::collision and CLI11).
+if(TARGET gmap::embree AND CLI11_FOUND AND GMAP_BUILD_APPS AND TARGET gmap::collision)
   gmap_add_test(test_apps_gmap_demo gmap_demo.cpp)
-  target_compile_definitions(test_apps_gmap_demo PRIVATE GMAP_DEMO_EXE="$<TARGET_FILE:gmap-demo>")
-  add_dependencies(test_apps_gmap_demo gmap-demo)
+  if(TARGET gmap::stb)
+    set(_gmap_tool_stb 1)
+  else()
+    set(_gmap_tool_stb 0)
+  endif()
+  target_compile_definitions(test_apps_gmap_demo PRIVATE GMAP_TOOL_EXE="$<TARGET_FILE:gmap-tool>"
+    GMAP_TOOL_HAS_STB=${_gmap_tool_stb})
+  add_dependencies(test_apps_gmap_demo gmap-tool)
 endif()
 # `gmap perceive` on clouds, depth images and camera poses (samples made by gmap-data).
 if(TARGET gmap::embree AND CLI11_FOUND AND GMAP_BUILD_APPS AND TARGET gmap::collision)

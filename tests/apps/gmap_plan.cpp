@@ -228,17 +228,32 @@ TEST(GmapPlan, ThePictureShowsTheContactAndTheAxisWhereTheCameraSeesThem) {
   int w = 0, h = 0, ch = 0;
   unsigned char* img = stbi_load(png.string().c_str(), &w, &h, &ch, 3);
   ASSERT_NE(img, nullptr) << stbi_failure_reason();
+  // plan.json gives the picture's view: the camera's viewpoint (T_view_camera = I for a depth
+  // image) with intrinsics zoomed onto the cloud; the picture holds it at its top left.
+  const json::Value root = json::parse(slurp(kRoot / "pic" / "plan.json"));
+  const json::Value* view = root.find("picture");
+  ASSERT_NE(view, nullptr);
+  double fx, fy, cx, cy, vw, vh;
+  view->find("fx")->as_double(fx), view->find("fy")->as_double(fy);
+  view->find("cx")->as_double(cx), view->find("cy")->as_double(cy);
+  view->find("width")->as_double(vw), view->find("height")->as_double(vh);
+  for (int i = 0; i < 16; ++i) {
+    double t = 0;
+    view->find("T_view_camera")->array.at(std::size_t(i)).as_double(t);
+    EXPECT_EQ(t, i % 5 == 0 ? 1.0 : 0.0) << i;
+  }
+  ASSERT_GE(w, int(vw));
+  ASSERT_GE(h, int(vh));
   const auto& k = sample().camera;
-  ASSERT_EQ(w, k.width);
-  ASSERT_EQ(h, k.height);
+  EXPECT_NEAR(fx / fy, k.fx / k.fy, 1e-12);  // a zoom: one scale for both axes
   auto project = [&](const Eigen::Vector3d& p) {
-    return Eigen::Vector2d(k.fx * p.x() / p.z() + k.cx, k.fy * p.y() / p.z() + k.cy);
+    return Eigen::Vector2d(fx * p.x() / p.z() + cx, fy * p.y() / p.z() + cy);
   };
   auto colour_near = [&](const Eigen::Vector2d& px, int r, int g, int b) {
     for (int dv = -1; dv <= 1; ++dv)
       for (int du = -1; du <= 1; ++du) {
         const long u = std::lround(px.x()) + du, v = std::lround(px.y()) + dv;
-        if (u < 0 || v < 0 || u >= w || v >= h) continue;
+        if (u < 0 || v < 0 || u >= vw || v >= vh) continue;
         const unsigned char* c = img + 3 * (v * w + u);
         if (c[0] == r && c[1] == g && c[2] == b) return true;
       }
@@ -370,6 +385,8 @@ TEST(GmapPlan, BadInputFailsWithItsMessageAndWritesNothing) {
   gmap::io::write_npy(kRoot / "few.npy", few.data(), {10});
   expect_fails("perceive", cloud + " --labels \"" + (kRoot / "few.npy").string() + "\"", 1,
                "has 10 labels for");
+  expect_fails("perceive", cloud + " --points -5", 1,
+               "[gmap] gmap: --points '-5' is not a non-negative integer; pass e.g. --points 8192");
   expect_fails("perceive", cloud + " --roi 0,0,10,10", 1,
                "--mask, --roi and --intrinsics go with --depth");
   expect_fails("perceive", depth_args() + " --roi 0,0,10", 1, "--roi '0,0,10': pass u0,v0,u1,v1");
@@ -378,4 +395,31 @@ TEST(GmapPlan, BadInputFailsWithItsMessageAndWritesNothing) {
       << gmap::test::make_png(4, 4, 8, 0, std::vector<std::string>(4, std::string(4, '\1')));
   expect_fails("perceive", depth_args() + " --mask \"" + (kRoot / "small_mask.png").string() + "\"",
                1, "is 4×4, the depth image");
+}
+
+TEST(GmapPlan, TheNetworkRunsOnAtMostPointsAndEveryPointGetsALabel) {
+  const fs::path log = kRoot / "points.txt";
+  ASSERT_EQ(run(GMAP_TOOL_EXE,
+                "perceive " + cloud_args() + " --points 500 --json --out \"" +
+                    (kRoot / "p500").string() + "\"",
+                log),
+            0)
+      << slurp(log);
+  const json::Value out = json::parse(slurp(log));
+  double network = 0, valid = 0;
+  out.find("network_points")->as_double(network);
+  out.find("valid")->as_double(valid);
+  EXPECT_EQ(network, 500);
+  EXPECT_EQ(valid, double(depth_scene().cloud.rows()));
+  const auto labels = labels_of(kRoot / "p500");
+  ASSERT_EQ(labels.size(), std::size_t(depth_scene().cloud.rows()));
+  const std::size_t parts = parts_of(kRoot / "p500").size();
+  for (auto l : labels) {
+    EXPECT_GE(l, 0);
+    EXPECT_LE(l, std::int64_t(parts));
+  }
+  // Fewer points than --points: the network sees them all, as with --points 0.
+  ASSERT_EQ(perceive(cloud_args() + " --points 0", kRoot / "p0"), 0) << slurp(kRoot / "log.txt");
+  ASSERT_EQ(perceive(cloud_args(), kRoot / "pdef"), 0) << slurp(kRoot / "log.txt");
+  EXPECT_EQ(labels_of(kRoot / "p0"), labels_of(kRoot / "pdef"));
 }

@@ -8,6 +8,8 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
+#include <filesystem>
 #include <random>
 #include <string>
 #include <vector>
@@ -83,4 +85,77 @@ TEST(DepthPng, RefusesWhatIsNotA16BitDepthImage) {
                            "depth scale 0 is not in (0, 1000) metres per unit");
   gmap::test::expect_error([&] { gmap::io::depth_metres(png, NAN); }, "depth_metres",
                            "is not in (0, 1000)");
+}
+
+// encode_depth_png against the PNG specification, checked piece by piece with this test's own
+// CRC-32: the signature, IHDR (16-bit gray, no interlace), an IDAT whose inflated bytes are the
+// filter-0 scanlines of big-endian samples, IEND; and stb decodes it back to the same values.
+TEST(DepthPng, EncodesWhatTheSpecificationSaysAndDecodesBack) {
+  gmap::io::DepthPng png;
+  png.width = 37, png.height = 11;
+  std::mt19937 rng(5);
+  for (int i = 0; i < png.width * png.height; ++i)
+    png.raw.push_back(i % 7 == 0 ? 0 : std::uint16_t(rng()));
+  const std::string bytes = gmap::io::encode_depth_png(png);
+  ASSERT_EQ(bytes.substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8));
+  std::size_t at = 8;
+  std::vector<std::string> types;
+  std::string idat;
+  auto be32 = [&](std::size_t i) {
+    return std::uint32_t(std::uint8_t(bytes[i])) << 24 |
+           std::uint32_t(std::uint8_t(bytes[i + 1])) << 16 |
+           std::uint32_t(std::uint8_t(bytes[i + 2])) << 8 |
+           std::uint32_t(std::uint8_t(bytes[i + 3]));
+  };
+  while (at < bytes.size()) {
+    ASSERT_LE(at + 12, bytes.size());
+    const std::uint32_t n = be32(at);
+    const std::string type = bytes.substr(at + 4, 4), data = bytes.substr(at + 8, n);
+    EXPECT_EQ(be32(at + 8 + n), gmap::test::crc32(type + data)) << type;
+    types.push_back(type);
+    if (type == "IHDR") {
+      ASSERT_EQ(n, 13u);
+      EXPECT_EQ(be32(at + 8), 37u);
+      EXPECT_EQ(be32(at + 12), 11u);
+      EXPECT_EQ(data.substr(8), std::string("\x10\0\0\0\0", 5));  // 16-bit, gray, 0, 0, 0
+    }
+    if (type == "IDAT") idat += data;
+    at += 12 + n;
+  }
+  EXPECT_EQ(types, (std::vector<std::string>{"IHDR", "IDAT", "IEND"}));
+  int len = 0;
+  char* raw = stbi_zlib_decode_malloc(idat.data(), int(idat.size()), &len);
+  ASSERT_NE(raw, nullptr);
+  std::string expected;
+  for (int v = 0; v < png.height; ++v) {
+    expected += '\0';
+    for (int u = 0; u < png.width; ++u) {
+      const std::uint16_t d = png.raw[std::size_t(v * png.width + u)];
+      expected += char(d >> 8), expected += char(d & 0xff);
+    }
+  }
+  EXPECT_EQ(std::string(raw, std::size_t(len)), expected);
+  std::free(raw);  // stb allocates with malloc
+  const auto back = gmap::io::parse_depth_png(bytes);
+  EXPECT_EQ(back.width, png.width);
+  EXPECT_EQ(back.height, png.height);
+  EXPECT_EQ(back.raw, png.raw);
+  // And through a file.
+  const auto path = std::filesystem::temp_directory_path() / "gmap_test_depth_png_write.png";
+  gmap::io::write_depth_png(path, png);
+  EXPECT_EQ(gmap::io::read_depth_png(path).raw, png.raw);
+  std::filesystem::remove(path);
+}
+
+TEST(DepthPng, RefusesToEncodeAnImageOfTheWrongSize) {
+  gmap::io::DepthPng png;
+  png.width = 4, png.height = 3;
+  png.raw.assign(11, 1);
+  gmap::test::expect_error<gmap::invalid_argument>(
+      [&] { gmap::io::encode_depth_png(png); }, "encode_depth_png",
+      "raw holds 11 values for a 4×3 image; pass width · height depth units");
+  png.width = 0;
+  gmap::test::expect_error<gmap::invalid_argument>([&] { gmap::io::encode_depth_png(png); },
+                                                   "encode_depth_png",
+                                                   "image size 0×3 is outside 1..16384");
 }

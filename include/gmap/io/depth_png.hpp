@@ -3,11 +3,14 @@
 /// and Open3D's recorders write: one unsigned depth unit per pixel, 0 = no measurement), decoded
 /// with Debian's stb (libstb-dev): `gmap::io::parse_depth_png` / `read_depth_png`, and
 /// `depth_metres`, the metric depths for a scene::DepthImage that scene::back_project turns into
-/// a cloud. Needs the gmap::stb CMake target (GMAP_HAS_STB). Thread-safe except for the text of
-/// stb's failure reason, which stb keeps in a global.
+/// a cloud; `encode_depth_png` / `write_depth_png` write one (stb's deflate, e.g. to hand a
+/// rendered image to tools that expect a RealSense recording). Needs the gmap::stb CMake target
+/// (GMAP_HAS_STB). Thread-safe except for the text of stb's failure reason, which stb keeps in a
+/// global.
 #pragma once
 
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <memory>
@@ -22,6 +25,13 @@
 #error "gmap/io/depth_png.hpp needs the gmap::stb target (Debian: apt-get install libstb-dev)"
 #endif
 #include <stb_image.h>
+
+#include "gmap/io/npy.hpp"  // detail::write_file_atomic
+
+// stb_image_write's deflate (exported by Debian's libstb; declared here so that this header
+// does not pull in the writer's static functions).
+extern "C" unsigned char* stbi_zlib_compress(unsigned char* data, int data_len, int* out_len,
+                                             int quality);
 
 namespace gmap::io {
 
@@ -74,6 +84,72 @@ inline DepthPng read_depth_png(const std::filesystem::path& path) {
 /// @param[in] png    the decoded image
 /// @param[in] scale  metres per depth unit (CameraIntrinsics::depth_scale), > 0 and finite
 /// @throws gmap::invalid_argument if scale is not positive and finite
+namespace detail {
+
+inline void png_be32(std::string& s, std::uint32_t v) {
+  for (int k = 3; k >= 0; --k) s += char((v >> (8 * k)) & 0xff);
+}
+
+/// A PNG chunk: length, type, data, CRC-32 (ISO 3309, polynomial 0xEDB88320) of type + data.
+inline void png_chunk(std::string& png, const char* type, const std::string& data) {
+  png_be32(png, std::uint32_t(data.size()));
+  const std::string body = std::string(type, 4) + data;
+  std::uint32_t crc = 0xffffffffu;
+  for (unsigned char c : body) {
+    crc ^= c;
+    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
+  }
+  png += body;
+  png_be32(png, ~crc);
+}
+
+}  // namespace detail
+
+/// Encodes a depth image as a 16-bit grayscale PNG (big-endian samples, filter 0, deflate).
+/// @throws gmap::invalid_argument if the size is not positive (at most 16384 a side) or raw
+///         does not hold width · height values
+inline std::string encode_depth_png(const DepthPng& png) {
+  constexpr const char* fn = "encode_depth_png";
+  if (png.width < 1 || png.height < 1 || png.width > 16384 || png.height > 16384)
+    gmap::detail::raise<invalid_argument>(fn, "image size ", png.width, "×", png.height,
+                                          " is outside 1..16384; pass the image's size");
+  if (png.raw.size() != std::size_t(png.width) * std::size_t(png.height))
+    gmap::detail::raise<invalid_argument>(fn, "raw holds ", png.raw.size(), " values for a ",
+                                          png.width, "×", png.height,
+                                          " image; pass width · height depth units");
+  std::string rows;
+  rows.reserve(std::size_t(png.height) * (2 * std::size_t(png.width) + 1));
+  for (int v = 0; v < png.height; ++v) {
+    rows += '\0';  // filter type 0
+    for (int u = 0; u < png.width; ++u) {
+      const std::uint16_t d = png.raw[std::size_t(v) * std::size_t(png.width) + std::size_t(u)];
+      rows += char(d >> 8), rows += char(d & 0xff);
+    }
+  }
+  int n = 0;
+  unsigned char* z =
+      stbi_zlib_compress(reinterpret_cast<unsigned char*>(rows.data()), int(rows.size()), &n, 8);
+  if (!z) gmap::detail::raise<runtime_error>(fn, "deflate failed (out of memory?)");
+  const std::string idat(reinterpret_cast<const char*>(z), std::size_t(n));
+  std::free(z);
+  std::string out = "\x89PNG\r\n\x1a\n", ihdr;
+  detail::png_be32(ihdr, std::uint32_t(png.width));
+  detail::png_be32(ihdr, std::uint32_t(png.height));
+  ihdr += char(16), ihdr += char(0), ihdr += std::string(3, '\0');  // 16-bit gray, no interlace
+  detail::png_chunk(out, "IHDR", ihdr);
+  detail::png_chunk(out, "IDAT", idat);
+  detail::png_chunk(out, "IEND", "");
+  return out;
+}
+
+/// Writes encode_depth_png(png) to `path` atomically (a temporary, then renamed: a failed write
+/// leaves the previous file).
+/// @throws gmap::invalid_argument as encode_depth_png; gmap::runtime_error naming the file when
+///         it cannot be written
+inline void write_depth_png(const std::filesystem::path& path, const DepthPng& png) {
+  detail::write_file_atomic(path, encode_depth_png(png), "write_depth_png");
+}
+
 inline std::vector<float> depth_metres(const DepthPng& png, double scale) {
   if (!(scale > 0) || !(scale < 1e3))
     gmap::detail::raise<invalid_argument>("depth_metres", "depth scale ", scale,
