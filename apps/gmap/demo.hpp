@@ -47,6 +47,7 @@ struct DemoOptions {
   bool ground_truth = false;
   bool geometric = false;
   bool picture = true;
+  bool json = false;  ///< the report as JSON on stdout (the text goes to stderr)
 };
 
 namespace detail {
@@ -79,8 +80,10 @@ inline Scene truth_scene(const gmap::scene::PointCloudSample<double>& sample,
 
 inline int demo(const DemoOptions& a) {
   using Clock = std::chrono::steady_clock;
+  std::FILE* log = a.json ? stderr : stdout;
+  std::string comparison = "null", fallback_json = "null";
   const auto t_start = Clock::now();
-  std::printf("gmap demo: GMAP (Zeng et al., AAAI 2025) on one articulated object\n\n");
+  std::fprintf(log, "gmap demo: GMAP (Zeng et al., AAAI 2025) on one articulated object\n\n");
   if (!a.ground_truth && !fs::is_regular_file(a.weights))
     throw gmap::runtime_error("[gmap] gmap demo: no weights at '" + a.weights +
                               "'; pass --weights FILE (gmap-train export) or --ground-truth");
@@ -109,13 +112,13 @@ inline int demo(const DemoOptions& a) {
   auto t0 = Clock::now();
   gmap::scene::render_point_cloud(raycaster, obj, q, T_camera_object, camera, noise,
                                   Eigen::Index(a.points), a.seed, image, sample);
-  std::printf("[1] object  %s (%s%s): %zu links, %zu movable parts\n", obj.name.c_str(),
-              obj.category.c_str(),
-              a.urdf.empty() ? (", seed " + std::to_string(a.seed)).c_str() : ", PartNet-Mobility",
-              obj.links.size(), sample.parts.size());
-  std::printf("    camera  %dx%d D435-like, %ld valid pixels -> %ld points (%.1f ms)\n",
-              camera.width, camera.height, long(sample.valid_pixels), long(sample.points.rows()),
-              detail::ms_since(t0));
+  std::fprintf(log, "[1] object  %s (%s%s): %zu links, %zu movable parts\n", obj.name.c_str(),
+               obj.category.c_str(),
+               a.urdf.empty() ? (", seed " + std::to_string(a.seed)).c_str() : ", PartNet-Mobility",
+               obj.links.size(), sample.parts.size());
+  std::fprintf(log, "    camera  %dx%d D435-like, %ld valid pixels -> %ld points (%.1f ms)\n",
+               camera.width, camera.height, long(sample.valid_pixels), long(sample.points.rows()),
+               detail::ms_since(t0));
   View view;
   view.width = camera.width, view.height = camera.height;
   view.fx = camera.fx, view.fy = camera.fy, view.cx = camera.cx, view.cy = camera.cy;
@@ -124,12 +127,12 @@ inline int demo(const DemoOptions& a) {
   t0 = Clock::now();
   const auto normalized = gmap::normalize(sample.points);
   const auto patches = gmap::multi_scale_patches(normalized.points, {{512, 32}, {256, 8}, {64, 8}});
-  std::printf("[2] normalize: centre (%.3f %.3f %.3f) m, radius %.3f m; patches",
-              normalized.center.x(), normalized.center.y(), normalized.center.z(),
-              normalized.scale);
+  std::fprintf(log, "[2] normalize: centre (%.3f %.3f %.3f) m, radius %.3f m; patches",
+               normalized.center.x(), normalized.center.y(), normalized.center.z(),
+               normalized.scale);
   for (const auto& sc : patches.scales)
-    std::printf(" %ldx%ld", long(sc.centers.rows()), long(sc.neighbors.cols()));
-  std::printf(" (%.1f ms)\n", detail::ms_since(t0));
+    std::fprintf(log, " %ldx%ld", long(sc.centers.rows()), long(sc.neighbors.cols()));
+  std::fprintf(log, " (%.1f ms)\n", detail::ms_since(t0));
 
   // 3. Perception, beside the ground truth.
   const Scene truth = detail::truth_scene(sample, view);
@@ -141,10 +144,12 @@ inline int demo(const DemoOptions& a) {
   if (!a.ground_truth) {
     learned = scene_of(sample.points, view);
     perceive_with_network(learned, a.weights);
-    std::printf("[3] perception: %s, %.1f ms\n", learned.source.c_str(), detail::ms_since(t0));
+    std::fprintf(log, "[3] perception: %s, %.1f ms\n", learned.source.c_str(),
+                 detail::ms_since(t0));
     const auto match = gmap::metrics::instance_miou(learned.seg.part_label, sample.seg_label);
-    std::printf("    segmentation: %zu parts found, %zu true; mIoU %.1f%% against the renderer\n",
-                learned.parts.size(), sample.parts.size(), 100 * match.miou);
+    std::fprintf(log,
+                 "    segmentation: %zu parts found, %zu true; mIoU %.1f%% against the renderer\n",
+                 learned.parts.size(), sample.parts.size(), 100 * match.miou);
     try {
       p = plan_scene(learned, cmd, a.geometric);
       use_learned = p.result.found;
@@ -160,29 +165,42 @@ inline int demo(const DemoOptions& a) {
         int t = -1;
         for (std::size_t k = 1; k < match.matched.size(); ++k)
           if (match.matched[k] == kappa) t = int(k);
-        std::printf("    commanded part %d (%s): s = %.2f, L = %.2f\n", kappa,
-                    learned.parts[p.result.part].name.c_str(), j.state, j.range);
+        std::fprintf(log, "    commanded part %d (%s): s = %.2f, L = %.2f\n", kappa,
+                     learned.parts[p.result.part].name.c_str(), j.state, j.range);
         if (t > 0) {
           const auto& g = sample.parts[std::size_t(t - 1)].params;
-          std::printf(
+          std::fprintf(
+              log,
               "    vs true part %d (IoU %.2f): axis %.1f deg, position %.3f m, state %.3f (%s)\n",
               t, match.iou[std::size_t(t)], gmap::metrics::axis_angle_error_deg(j.axis, g.axis),
               g.type == gmap::JointType::revolute
                   ? gmap::metrics::axis_position_error(j.origin, g.origin, g.axis)
                   : 0.0,
               std::abs(j.state - g.state), j.type == g.type ? "type right" : "type wrong");
+          comparison =
+              "{\"miou\": " + json_number(match.miou) + ", \"part\": " + std::to_string(kappa) +
+              ", \"true_part\": " + std::to_string(t) +
+              ", \"iou\": " + json_number(match.iou[std::size_t(t)]) + ", \"axis_error_deg\": " +
+              json_number(gmap::metrics::axis_angle_error_deg(j.axis, g.axis)) +
+              ", \"position_error_m\": " +
+              json_number(g.type == gmap::JointType::revolute
+                              ? gmap::metrics::axis_position_error(j.origin, g.origin, g.axis)
+                              : 0.0) +
+              ", \"state_error\": " + json_number(std::abs(j.state - g.state)) +
+              ", \"type_right\": " + (j.type == g.type ? "true" : "false") + "}";
         } else {
-          std::printf("    it matches no true part\n");
+          std::fprintf(log, "    it matches no true part\n");
         }
       }
     }
+    if (!use_learned) fallback_json = gmap::detail::json::quote(fallback);
     if (!use_learned)
-      std::printf(
-          "    the learned perception cannot execute the command (%s);\n"
-          "    planning with the renderer's ground truth instead\n",
-          fallback.c_str());
+      std::fprintf(log,
+                   "    the learned perception cannot execute the command (%s);\n"
+                   "    planning with the renderer's ground truth instead\n",
+                   fallback.c_str());
   } else {
-    std::printf("[3] perception: the renderer's ground truth (--ground-truth)\n");
+    std::fprintf(log, "[3] perception: the renderer's ground truth (--ground-truth)\n");
   }
   if (!use_learned) p = plan_scene(truth, cmd, true);
   const Scene& s = use_learned ? learned : truth;
@@ -190,35 +208,37 @@ inline int demo(const DemoOptions& a) {
   const PicturePart& part = s.parts[r.part];
 
   // 4. The plan.
-  std::printf("[4] command \"%s\" -> part %d (%s), s = %.2f -> s' = %.2f: %s (%s perception)\n",
-              a.command.c_str(), part.label, part.name.c_str(), r.joint.state, r.s_target,
-              r.action == gmap::ContactMode::pull ? "pull" : "push",
-              use_learned ? "learned" : "ground-truth");
-  std::printf("    joint o = (%.3f %.3f %.3f), u = (%.3f %.3f %.3f), L = %.3f %s\n",
-              r.joint.axis.x(), r.joint.axis.y(), r.joint.axis.z(), r.joint.origin.x(),
-              r.joint.origin.y(), r.joint.origin.z(), r.joint.range,
-              r.joint.type == gmap::JointType::revolute ? "rad" : "m");
-  std::printf("    contacts: %zu candidates on %ld part points scored by %s\n", r.candidates,
-              long(r.part_points), p.afford_net ? "Afford-Net" : "geometric leverage");
+  std::fprintf(log,
+               "[4] command \"%s\" -> part %d (%s), s = %.2f -> s' = %.2f: %s (%s perception)\n",
+               a.command.c_str(), part.label, part.name.c_str(), r.joint.state, r.s_target,
+               r.action == gmap::ContactMode::pull ? "pull" : "push",
+               use_learned ? "learned" : "ground-truth");
+  std::fprintf(log, "    joint o = (%.3f %.3f %.3f), u = (%.3f %.3f %.3f), L = %.3f %s\n",
+               r.joint.axis.x(), r.joint.axis.y(), r.joint.axis.z(), r.joint.origin.x(),
+               r.joint.origin.y(), r.joint.origin.z(), r.joint.range,
+               r.joint.type == gmap::JointType::revolute ? "rad" : "m");
+  std::fprintf(log, "    contacts: %zu candidates on %ld part points scored by %s\n", r.candidates,
+               long(r.part_points), p.afford_net ? "Afford-Net" : "geometric leverage");
   if (!r.found) {
-    std::printf("    no collision-free contact: the command cannot be executed safely\n");
+    std::fprintf(log, "    no collision-free contact: the command cannot be executed safely\n");
     return 3;
   }
   const Eigen::Vector3d c = r.T_contact.translation();
-  std::printf("    chose candidate %zu (score %.3f) at (%.3f %.3f %.3f): %s\n", r.chosen, r.score,
-              c.x(), c.y(), c.z(), r.mode == gmap::ContactMode::pull ? "pull" : "push");
+  std::fprintf(log, "    chose candidate %zu (score %.3f) at (%.3f %.3f %.3f): %s\n", r.chosen,
+               r.score, c.x(), c.y(), c.z(), r.mode == gmap::ContactMode::pull ? "pull" : "push");
   const auto& plan = r.plan;
-  std::printf("    plan: %zu waypoints (%zu approach, %zu articulate, %zu retreat), %.2f s; %s\n",
-              plan.waypoints.size(), plan.count(gmap::PlanPhase::approach),
-              plan.count(gmap::PlanPhase::articulate), plan.count(gmap::PlanPhase::retreat),
-              plan.duration(), check_summary(p).c_str());
-  std::printf("    %8s %-10s %5s %8s %8s %8s\n", "t [s]", "phase", "s", "x", "y", "z");
+  std::fprintf(log,
+               "    plan: %zu waypoints (%zu approach, %zu articulate, %zu retreat), %.2f s; %s\n",
+               plan.waypoints.size(), plan.count(gmap::PlanPhase::approach),
+               plan.count(gmap::PlanPhase::articulate), plan.count(gmap::PlanPhase::retreat),
+               plan.duration(), check_summary(p).c_str());
+  std::fprintf(log, "    %8s %-10s %5s %8s %8s %8s\n", "t [s]", "phase", "s", "x", "y", "z");
   const std::size_t stride = std::max<std::size_t>(1, plan.waypoints.size() / 12);
   for (std::size_t i = 0; i < plan.waypoints.size(); i += stride) {
     const auto& w = plan.waypoints[i];
     const Eigen::Vector3d t = w.T_world_ee.translation();
-    std::printf("    %8.3f %-10s %5.2f %8.3f %8.3f %8.3f\n", w.time, phase_name(w.phase), w.state,
-                t.x(), t.y(), t.z());
+    std::fprintf(log, "    %8.3f %-10s %5.2f %8.3f %8.3f %8.3f\n", w.time, phase_name(w.phase),
+                 w.state, t.x(), t.y(), t.z());
   }
 
   // 5. Files.
@@ -227,10 +247,11 @@ inline int demo(const DemoOptions& a) {
   picture = false;
 #endif
   const std::string png = (fs::path(a.out) / "picture.png").string();
-  write_plan(s, p, a.command, Eigen::Isometry3d::Identity(), false, a.out, picture ? png : "");
-  std::printf("\n[5] wrote %s/{plan.json,plan.csv,perception.json,labels.npy,labels.ply}%s\n",
-              a.out.c_str(),
-              picture ? ", picture.png" : " (no picture: gmap was built without stb)");
+  const std::string plan_text =
+      write_plan(s, p, a.command, Eigen::Isometry3d::Identity(), false, a.out, picture ? png : "");
+  std::fprintf(log, "\n[5] wrote %s/{plan.json,plan.csv,perception.json,labels.npy,labels.ply}%s\n",
+               a.out.c_str(),
+               picture ? ", picture.png" : " (no picture: gmap was built without stb)");
 #if defined(GMAP_HAS_STB)
   // The camera's own output, as a RealSense recording would hold it: to replay with gmap plan.
   gmap::io::DepthPng depth;
@@ -244,18 +265,30 @@ inline int demo(const DemoOptions& a) {
                 "\"ppy\": %.17g, \"coeffs\": [0, 0, 0, 0, 0], \"depth_scale\": 0.001}\n",
                 camera.width, camera.height, camera.fx, camera.fy, camera.cx, camera.cy);
   gmap::io::detail::write_file_atomic(fs::path(a.out) / "intrinsics.json", k, "gmap demo");
-  std::printf(
-      "    and the camera's depth.png (millimetres) and intrinsics.json: replay with\n"
-      "    gmap plan --depth %s/depth.png --intrinsics %s/intrinsics.json --command "
-      "\"%s\" --out DIR\n",
-      a.out.c_str(), a.out.c_str(), a.command.c_str());
+  std::fprintf(log,
+               "    and the camera's depth.png (millimetres) and intrinsics.json: replay with\n"
+               "    gmap plan --depth %s/depth.png --intrinsics %s/intrinsics.json --command "
+               "\"%s\" --out DIR\n",
+               a.out.c_str(), a.out.c_str(), a.command.c_str());
 #endif
   gmap::io::write_ply((fs::path(a.out) / "cloud.ply").string(), sample.points);
-  std::printf(
-      "    and the sampled cloud cloud.ply (camera frame): gmap plan --cloud %s/cloud.ply "
-      "...\n",
-      a.out.c_str());
-  std::printf("total %.1f ms\n", detail::ms_since(t_start));
+  std::fprintf(log,
+               "    and the sampled cloud cloud.ply (camera frame): gmap plan --cloud %s/cloud.ply "
+               "...\n",
+               a.out.c_str());
+  std::fprintf(log, "total %.1f ms\n", detail::ms_since(t_start));
+  if (a.json)
+    std::printf(
+        "{\"object\": {\"name\": %s, \"category\": %s, \"source\": %s}, \"points\": %ld, "
+        "\"perception\": \"%s\", \"fallback\": %s, \"vs_ground_truth\": %s, \"out\": %s, "
+        "\"plan\": %s}\n",
+        gmap::detail::json::quote(obj.name).c_str(),
+        gmap::detail::json::quote(obj.category).c_str(),
+        gmap::detail::json::quote(a.urdf.empty() ? "generated, seed " + std::to_string(a.seed)
+                                                 : a.urdf)
+            .c_str(),
+        long(sample.points.rows()), use_learned ? "learned" : "ground truth", fallback_json.c_str(),
+        comparison.c_str(), gmap::detail::json::quote(a.out).c_str(), plan_text.c_str());
   return r.check.collision_free ? 0 : 4;
 }
 

@@ -228,6 +228,9 @@ int main(int argc, char** argv) {
   m->add_flag("--geometric-affordance", d.geometric,
               "score contacts by the geometric leverage even when the weights hold an Afford-Net");
   m->add_flag("!--no-picture", d.picture, "do not draw out/picture.png");
+  m->add_flag("--json", d.json,
+              "print the report (comparison with the ground truth, plan.json) as JSON on stdout; "
+              "the text goes to stderr");
   m->footer(
       "Examples:\n  gmap demo\n  gmap demo --category table --seed 3 --command \"open the drawer "
       "to 50%\"\n  gmap demo --urdf ../shared/data/partnet_mobility/7128 --command \"open it\"");

@@ -13,6 +13,8 @@
 #include <fstream>
 #include <string>
 
+#include "gmap/io/detail/json.hpp"
+
 namespace fs = std::filesystem;
 
 namespace {
@@ -114,6 +116,16 @@ TEST(GmapDemo, ExitCodes) {
   EXPECT_EQ(slurp(ok / "plan.csv").rfind("t,phase,state,x,y,z,qx,qy,qz,qw,gripper\n", 0), 0u);
   for (const auto& e : fs::directory_iterator(ok))
     EXPECT_EQ(e.path().string().find(".tmp"), std::string::npos) << e.path();
+  // --json: one JSON object on stdout (the text on stderr) holding plan.json.
+  const fs::path js = kRoot / "json";
+  r = demo(kFast + " --json --out " + js.string());
+  ASSERT_EQ(r.rc, 0) << r.out << r.err;
+  const auto report = gmap::detail::json::parse(r.out);
+  EXPECT_EQ(report.find("perception")->text, "ground truth");
+  EXPECT_TRUE(report.find("vs_ground_truth")->is_null());
+  EXPECT_EQ(report.find("plan")->find("waypoints")->array.size(),
+            gmap::detail::json::parse(slurp(ok / "plan.json")).find("waypoints")->array.size());
+  EXPECT_NE(r.err.find("[4] command"), std::string::npos) << r.err;
   // --no-picture: the same files but the picture.
   const fs::path plain = kRoot / "plain";
   r = demo(kFast + " --no-picture --out " + plain.string());

@@ -5,7 +5,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
+#include <string>
 
 #include "error_check.hpp"
 
@@ -165,3 +167,37 @@ TEST(PartSelection, ErrorsSayWhatToDo) {
 }
 
 }  // namespace
+
+// Three doors whose centroids chain within column_tolerance (0.05 m): A (0, 0.3), B (0.04, −0.2),
+// C (0.08, −0.5). "Within a tolerance" is not transitive (A~B, B~C, not A~C), and comparing that
+// way made a cycle (C < B by y, B < A by y, A < C by x) and the numbering depend on the parts'
+// order. Columns come first: {A, B} (B within 0.05 of the column's leftmost A), then {C}; so door
+// 1 = B, door 2 = A, door 3 = C, whatever the order of the parts.
+TEST(PartSelectionOrder, ChainedCentroidsNumberTheSameInEveryOrder) {
+  const double cx[] = {0.0, 0.04, 0.08}, cy[] = {0.3, -0.2, -0.5};
+  int perm[] = {0, 1, 2};
+  do {
+    gmap::PointCloud<double> cloud(3 * 60, 3);
+    gmap::Perception<double> p;
+    for (int k = 0; k < 3; ++k) {
+      gmap::PerceivedPart<double> part;
+      part.semantic = "door";
+      part.joint.type = gmap::JointType::revolute;
+      part.joint.axis = Eigen::Vector3d(0, 1, 0);
+      p.parts.push_back(part);
+    }
+    for (int k = 0; k < 3; ++k)  // label k + 1 holds physical part perm[k]
+      for (int i = 0; i < 60; ++i) {
+        const double d = (i % 2 ? 1 : -1) * 0.01 * (i / 2 % 5);  // symmetric: exact centroid
+        cloud.row(k * 60 + i) << cx[perm[k]] + d, cy[perm[k]] - d, 1.0;
+        p.part_label.push_back(k + 1);
+      }
+    const int expected[] = {1, 0, 2};  // B, A, C
+    for (int n = 1; n <= 3; ++n) {
+      const std::size_t got =
+          gmap::select_part(cloud, p, gmap::Command::parse("open door " + std::to_string(n)));
+      EXPECT_EQ(perm[got], expected[n - 1])
+          << "door " << n << ", order " << perm[0] << perm[1] << perm[2];
+    }
+  } while (std::next_permutation(perm, perm + 3));
+}

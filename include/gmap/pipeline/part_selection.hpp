@@ -70,7 +70,8 @@ std::size_t select_part(const Eigen::MatrixBase<DerivedP>& cloud,
     }
   struct Item {
     std::size_t part;
-    Scalar x, y;  // centroid along right and down
+    Scalar x, y;     // centroid along right and down
+    int column = 0;  // column of the numbering, left to right
   };
   std::vector<Item> items;
   for (std::size_t k = 0; k < n; ++k) {
@@ -80,16 +81,30 @@ std::size_t select_part(const Eigen::MatrixBase<DerivedP>& cloud,
         part_kind(perception.parts[k]) != kind)
       continue;
     const Vec3 c = sum[k] / Scalar(count[k]);
-    items.push_back({k, c.dot(options.right), c.dot(options.down)});
+    items.push_back({k, c.dot(options.right), c.dot(options.down), 0});
   }
   if (items.empty())
     detail::raise<runtime_error>(fn, "no part with at least ", options.min_points,
                                  " visible points matches the command (", n,
                                  " parts perceived); look from another viewpoint or name another "
                                  "kind of part");
-  std::stable_sort(items.begin(), items.end(), [&](const Item& a, const Item& b) {
-    if (std::abs(a.x - b.x) > options.column_tolerance) return a.x < b.x;
-    return a.y < b.y;
+  // Numbering: columns from left to right, each from top to bottom. Columns are formed first
+  // (sorted by x; a part joins the current column while it is within column_tolerance of the
+  // column's leftmost part), then sorted by (column, y); ties go to the lower part index. Both
+  // orders are strict weak orderings, so the numbering does not depend on the parts' order (a
+  // comparator that compares x "within a tolerance" is not one, and std::sort's result with it
+  // is undefined).
+  std::sort(items.begin(), items.end(),
+            [](const Item& a, const Item& b) { return a.x != b.x ? a.x < b.x : a.part < b.part; });
+  std::vector<int> column(items.size(), 0);
+  for (std::size_t i = 1, first = 0; i < items.size(); ++i) {
+    column[i] = column[i - 1];
+    if (items[i].x - items[first].x > options.column_tolerance) ++column[i], first = i;
+  }
+  for (std::size_t i = 0; i < items.size(); ++i) items[i].column = column[i];
+  std::sort(items.begin(), items.end(), [](const Item& a, const Item& b) {
+    if (a.column != b.column) return a.column < b.column;
+    return a.y != b.y ? a.y < b.y : a.part < b.part;
   });
   auto extreme = [&](auto key) {
     return std::min_element(items.begin(), items.end(),
