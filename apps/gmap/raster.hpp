@@ -15,6 +15,8 @@
 
 #include "gmap/core/error.hpp"
 
+// Text needs stb (as the PNG writer does: without it the tool draws no picture at all).
+#if defined(GMAP_HAS_STB)
 #if defined(__GNUC__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-function"
@@ -24,6 +26,7 @@
 #include <stb_easy_font.h>
 #if defined(__GNUC__)
 #pragma GCC diagnostic pop
+#endif
 #endif
 
 namespace gmap_tool {
@@ -132,6 +135,7 @@ class Canvas {
 
   /// ASCII text with its top-left corner at (u, v), each glyph pixel `scale` pixels wide.
   void text(int u, int v, const std::string& s, Rgb c, int scale = 2) {
+#if defined(GMAP_HAS_STB)
     std::vector<char> buf(s.begin(), s.end());
     buf.push_back('\0');
     std::vector<float> quads(buf.size() * 270 + 64);  // ~ 270 floats per glyph at most
@@ -144,13 +148,20 @@ class Canvas {
       rect(u + int(std::lround(x0 * scale)), v + int(std::lround(y0 * scale)),
            u + int(std::lround(x1 * scale)) - 1, v + int(std::lround(y1 * scale)) - 1, c);
     }
+#else
+    (void)u, (void)v, (void)s, (void)c, (void)scale;
+#endif
   }
 
   /// Width in pixels of `s` drawn by text() at `scale`.
   static int text_width(const std::string& s, int scale = 2) {
+#if defined(GMAP_HAS_STB)
     std::vector<char> buf(s.begin(), s.end());
     buf.push_back('\0');
     return stb_easy_font_width(buf.data()) * scale;
+#else
+    return int(s.size()) * 6 * scale;
+#endif
   }
   static int text_height(int scale = 2) { return 7 * scale; }
 
