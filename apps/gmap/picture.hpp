@@ -232,14 +232,27 @@ inline Canvas with_legend(const Canvas& view, const PictureInput& in) {
 
 }  // namespace detail
 
+/// Where the contact is at joint state s of the commanded part (the range drawn: s from 0 to 1).
+inline Eigen::Vector3d contact_at(const gmap::Joint<double>& j, const Eigen::Vector3d& p0,
+                                  double s) {
+  const double d = (s - j.state) * j.range;
+  if (j.type == gmap::JointType::prismatic) return p0 + d * j.axis;
+  return j.origin + Eigen::AngleAxisd(d, j.axis) * (p0 - j.origin);
+}
+
 /// What the picture must show besides the cloud: the ends of every axis arrow and, with a plan,
-/// the corners of the gripper's palm at the three moments drawn.
+/// the corners of the gripper's palm at every waypoint and the commanded part's range.
 inline std::vector<Eigen::Vector3d> picture_extent(const PictureInput& in) {
   std::vector<Eigen::Vector3d> e;
   for (const auto& p : in.parts) {
     const auto [a, b] = detail::axis_segment(*in.cloud, in.label, p);
     e.push_back(a), e.push_back(b);
   }
+  if (in.plan)
+    for (const auto& p : in.parts)
+      if (p.label == in.commanded)
+        for (int k = 0; k <= 48; ++k)
+          e.push_back(contact_at(p.joint, in.T_contact.translation(), k / 48.0));
   if (in.plan)
     for (const auto& w : in.plan->waypoints) {
       const Eigen::Isometry3d T = w.T_world_ee.isometry();
@@ -284,11 +297,7 @@ inline Canvas draw_picture(const PictureInput& in, const View& view) {
     if (cmd) {
       const auto& j = cmd->joint;
       const Eigen::Vector3d p0 = in.T_contact.translation();
-      auto at_state = [&](double s) -> Eigen::Vector3d {
-        const double d = (s - j.state) * j.range;
-        if (j.type == gmap::JointType::prismatic) return p0 + d * j.axis;
-        return j.origin + Eigen::AngleAxisd(d, j.axis) * (p0 - j.origin);
-      };
+      auto at_state = [&](double s) { return contact_at(j, p0, s); };
       const int n = j.type == gmap::JointType::revolute ? 48 : 1;
       for (int k = 0; k < n; ++k)
         draw_segment(c, view, at_state(double(k) / n), at_state(double(k + 1) / n), 5,
