@@ -25,9 +25,6 @@ namespace gmap_tool {
 using gmap::io::detail::json_number;
 using gmap::io::detail::json_vec3;
 
-inline const char* type_name(gmap::JointType t) {
-  return t == gmap::JointType::revolute ? "revolute" : "prismatic";
-}
 inline const char* phase_name(gmap::PlanPhase p) {
   return p == gmap::PlanPhase::approach     ? "approach"
          : p == gmap::PlanPhase::articulate ? "articulate"

@@ -40,9 +40,13 @@ struct Scene {
   bool afford_net = false;  ///< the weights hold a trained Afford-Net (a `gmap-train afford` run)
 };
 
+inline const char* type_name(gmap::JointType t) {
+  return t == gmap::JointType::revolute ? "revolute" : "prismatic";
+}
+
+/// The legend's name of a part: "door, revolute" ("part, ..." without a semantic label).
 inline std::string part_name(const std::string& semantic, const gmap::Joint<double>& j) {
-  return (semantic.empty() ? std::string("part") : semantic) + ", " +
-         (j.type == gmap::JointType::revolute ? "revolute" : "prismatic");
+  return (semantic.empty() ? std::string("part") : semantic) + ", " + type_name(j.type);
 }
 
 namespace detail {

@@ -9,6 +9,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -122,16 +123,30 @@ inline View zoom_to(const View& v, const gmap::RowMatrix<double>& P, int width =
 
 namespace detail {
 
+/// The 8 corners of a box of `size` centred at `centre` in the gripper frame, posed by T; corner
+/// k has bit 0, 1, 2 of k set on the +x, +y, +z side.
+inline std::array<Eigen::Vector3d, 8> box_corners(const Eigen::Isometry3d& T,
+                                                  const Eigen::Vector3d& centre,
+                                                  const Eigen::Vector3d& size) {
+  std::array<Eigen::Vector3d, 8> corner;
+  for (int k = 0; k < 8; ++k) {
+    const Eigen::Vector3d s((k & 1) ? 0.5 : -0.5, (k & 2) ? 0.5 : -0.5, (k & 4) ? 0.5 : -0.5);
+    corner[std::size_t(k)] = T * (centre + s.cwiseProduct(size));
+  }
+  return corner;
+}
+
+/// The palm's centre in the gripper frame G (behind the fingers, as gmap::Gripper places it).
+inline Eigen::Vector3d palm_centre(const gmap::GripperGeometry<double>& g) {
+  return Eigen::Vector3d(0, 0, -g.finger_size.z() / 2 - g.palm_size.z() / 2);
+}
+
 /// The 12 edges of a box of `size` centred at `centre` in the gripper frame, posed by T.
 inline void draw_box(Canvas& c, const View& view, const Eigen::Isometry3d& T,
                      const Eigen::Vector3d& centre, const Eigen::Vector3d& size, Rgb colour,
                      int dash) {
-  Eigen::Vector3d corner[8];
-  for (int k = 0; k < 8; ++k) {
-    const Eigen::Vector3d s((k & 1) ? 0.5 : -0.5, (k & 2) ? 0.5 : -0.5, (k & 4) ? 0.5 : -0.5);
-    corner[k] = T * (centre + s.cwiseProduct(size));
-  }
-  for (int a = 0; a < 8; ++a)
+  const auto corner = box_corners(T, centre, size);
+  for (std::size_t a = 0; a < 8; ++a)
     for (int bit = 1; bit < 8; bit <<= 1)
       if (!(a & bit)) draw_segment(c, view, corner[a], corner[a | bit], 2, colour, dash);
 }
@@ -142,7 +157,7 @@ inline void draw_gripper(Canvas& c, const View& view, const Eigen::Isometry3d& T
   const Eigen::Vector3d& f = g.finger_size;
   const Eigen::Vector3d& p = g.palm_size;
   const double y = g.opening / 2 + f.y() / 2;
-  draw_box(c, view, T, Eigen::Vector3d(0, 0, -f.z() / 2 - p.z() / 2), p, colour, dash);
+  draw_box(c, view, T, palm_centre(g), p, colour, dash);
   draw_box(c, view, T, Eigen::Vector3d(0, y, 0), f, colour, dash);
   draw_box(c, view, T, Eigen::Vector3d(0, -y, 0), f, colour, dash);
 }
@@ -248,21 +263,15 @@ inline std::vector<Eigen::Vector3d> picture_extent(const PictureInput& in) {
     const auto [a, b] = detail::axis_segment(*in.cloud, in.label, p);
     e.push_back(a), e.push_back(b);
   }
-  if (in.plan)
-    for (const auto& p : in.parts)
-      if (p.label == in.commanded)
-        for (int k = 0; k <= 48; ++k)
-          e.push_back(contact_at(p.joint, in.T_contact.translation(), k / 48.0));
-  if (in.plan)
-    for (const auto& w : in.plan->waypoints) {
-      const Eigen::Isometry3d T = w.T_world_ee.isometry();
-      const Eigen::Vector3d& f = in.gripper.finger_size;
-      const Eigen::Vector3d& p = in.gripper.palm_size;
-      for (int k = 0; k < 8; ++k) {
-        const Eigen::Vector3d s((k & 1) ? 0.5 : -0.5, (k & 2) ? 0.5 : -0.5, (k & 4) ? 0.5 : -0.5);
-        e.push_back(T * (Eigen::Vector3d(0, 0, -f.z() / 2 - p.z() / 2) + s.cwiseProduct(p)));
-      }
-    }
+  if (!in.plan) return e;
+  for (const auto& p : in.parts)
+    if (p.label == in.commanded)
+      for (int k = 0; k <= 48; ++k)
+        e.push_back(contact_at(p.joint, in.T_contact.translation(), k / 48.0));
+  for (const auto& w : in.plan->waypoints)
+    for (const auto& x : detail::box_corners(w.T_world_ee.isometry(),
+                                             detail::palm_centre(in.gripper), in.gripper.palm_size))
+      e.push_back(x);
   return e;
 }
 

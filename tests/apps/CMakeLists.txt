@@ -19,28 +19,22 @@ if(TARGET gmap::embree AND CLI11_FOUND AND GMAP_BUILD_APPS AND TARGET gmap::coll
     GMAP_TRAIN_EXE="$<TARGET_FILE:gmap-train>" GMAP_DATA_EXE="$<TARGET_FILE:gmap-data>")
   add_dependencies(test_apps_gmap_train gmap-train gmap-data)
 endif()
-# `gmap demo`'s refusals and exit codes (the tool needs gmap::embree, gmap::collision and CLI11).
+# The gmap tool (it needs gmap::embree, gmap::collision and CLI11; stb for depth PNGs and pictures).
 if(TARGET gmap::embree AND CLI11_FOUND AND GMAP_BUILD_APPS AND TARGET gmap::collision)
-  gmap_add_test(test_apps_gmap_demo gmap_demo.cpp)
   if(TARGET gmap::stb)
     set(_gmap_tool_stb 1)
   else()
     set(_gmap_tool_stb 0)
   endif()
+  # `gmap demo`'s refusals and exit codes.
+  gmap_add_test(test_apps_gmap_demo gmap_demo.cpp)
   target_compile_definitions(test_apps_gmap_demo PRIVATE GMAP_TOOL_EXE="$<TARGET_FILE:gmap-tool>"
     GMAP_TOOL_HAS_STB=${_gmap_tool_stb})
   add_dependencies(test_apps_gmap_demo gmap-tool)
-endif()
-# `gmap perceive` on clouds, depth images and camera poses (samples made by gmap-data).
-if(TARGET gmap::embree AND CLI11_FOUND AND GMAP_BUILD_APPS AND TARGET gmap::collision)
+  # `gmap perceive` on clouds, depth images and camera poses (samples made by gmap-data).
   gmap_add_test(test_apps_gmap_tool gmap_tool.cpp)
-  if(TARGET gmap::stb)
-    set(_gmap_tool_depth 1)
-  else()
-    set(_gmap_tool_depth 0)
-  endif()
   target_compile_definitions(test_apps_gmap_tool PRIVATE GMAP_TOOL_EXE="$<TARGET_FILE:gmap-tool>"
-    GMAP_DATA_EXE="$<TARGET_FILE:gmap-data>" GMAP_TOOL_HAS_DEPTH=${_gmap_tool_depth})
+    GMAP_DATA_EXE="$<TARGET_FILE:gmap-data>" GMAP_TOOL_HAS_DEPTH=${_gmap_tool_stb})
   add_dependencies(test_apps_gmap_tool gmap-tool gmap-data)
   # `gmap plan`: depth images, camera poses, pictures (read back with stb), perceptions reused.
   if(TARGET gmap::stb)
